@@ -1,0 +1,33 @@
+# Two commands for a newcomer: `make run` (set up + default scenario) and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: setup run test lint bench clean
+
+setup: $(STAMP)
+
+# torch==2.13.0 first: on these machines it is a CPU wheel on local disk, and installing it before
+# the package keeps pip from resolving a multi-GB CUDA build. The package itself asks for torch>=2.2.
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt torch==2.13.0
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+run: setup
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/husky-sim run
+
+test: setup
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q
+
+lint: setup
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+bench: setup
+	$(BIN)/husky-sim bench
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .ruff_cache
