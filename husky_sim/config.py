@@ -140,6 +140,8 @@ def _convert(hint: Any, value: Any, path: str, metadata: typing.Mapping[str, Any
             raise _FieldError(path, f"expected one of {allowed}, got {_show(value)}")
         return value
     if dataclasses.is_dataclass(hint):
+        if isinstance(value, hint):  # already built (e.g. a section loaded from its own file)
+            return value
         return _build_dataclass(hint, value, path)
     if origin is tuple:
         return _convert_tuple(args, value, path, metadata)

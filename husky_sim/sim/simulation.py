@@ -4,7 +4,7 @@
 `timestep`; the skid-steer controller updates at its rate; each scheduled sensor samples at its
 own period (a whole multiple of the timestep) and its measurement is delivered after its latency.
 Contacts between robot geoms and obstacle geoms are counted as collision events (a new event
-when a robot/obstacle pair that was not touching starts touching).
+when the robot touches an obstacle it has not touched for COLLISION_GAP_S).
 """
 
 from __future__ import annotations
@@ -24,10 +24,11 @@ from husky_sim.sim.husky import ROOT_BODY, DriveConfig, SkidSteerDrive, Twist
 from husky_sim.sim.world import World
 
 SETTLE_TIME_S = 0.3  # physics run before t = 0 so that the wheels rest on the ground
-# Contacts are checked every 5 physics steps (10 ms at the default step): a robot bumping a
-# static obstacle stays in contact far longer than that, and checking every step would cost
-# more than the physics itself.
-CONTACT_CHECK_STEPS = 5
+# Contacts are checked every 10 physics steps (20 ms at the default step, with the 50 Hz drive
+# update): a 73 kg robot bumping a static obstacle stays in contact far longer than that, and
+# checking every step would cost more than the physics itself.
+CONTACT_CHECK_STEPS = 10
+COLLISION_GAP_S = 0.5  # s without contact before touching the same obstacle is a new event
 
 
 @dataclass(frozen=True)
@@ -141,7 +142,7 @@ class Simulation:
         self._is_robot = self.semantics.is_robot
         self._is_obstacle = self.semantics.is_obstacle
         self._sensors: list[_Scheduled] = []
-        self._touching: set[tuple[int, int]] = set()
+        self._last_touch: dict[int, float] = {}  # obstacle geom id -> last contact time (s)
         self.collisions: list[CollisionEvent] = []
         self.step_count = 0
         self.reset()
@@ -175,7 +176,7 @@ class Simulation:
         self.data.time = 0.0
         self.drive.reset()
         self.step_count = 0
-        self._touching = set()
+        self._last_touch = {}
         self.collisions = []
         for scheduled in self._sensors:
             scheduled.pending.clear()
@@ -221,32 +222,32 @@ class Simulation:
         return max(1, min(following, end) - count)
 
     def _check_contacts(self) -> None:
+        """Record a collision event when the robot touches an obstacle it has not touched in the
+        last COLLISION_GAP_S (contacts flicker while the robot pushes against something)."""
         ncon = self.data.ncon
         if ncon == 0:
-            if self._touching:
-                self._touching = set()
             return
         geoms = self.data.contact.geom[:ncon]
         first, second = geoms[:, 0], geoms[:, 1]
         hit = (self._is_robot[first] & self._is_obstacle[second]) | (
             self._is_robot[second] & self._is_obstacle[first]
         )
-        if not hit.any() and not self._touching:
+        if not hit.any():
             return
-        now = set()
+        now = self.time
         for a, b in geoms[hit]:
-            robot, obstacle = (a, b) if self._is_robot[a] else (b, a)
-            now.add((int(robot), int(obstacle)))
-        for robot, obstacle in sorted(now - self._touching):
-            self.collisions.append(
-                CollisionEvent(
-                    self.time,
-                    self.model.geom(robot).name,
-                    self.model.geom(obstacle).name,
-                    self.semantics.class_name(obstacle),
+            robot, obstacle = (int(a), int(b)) if self._is_robot[a] else (int(b), int(a))
+            last = self._last_touch.get(obstacle)
+            if last is None or now - last > COLLISION_GAP_S:
+                self.collisions.append(
+                    CollisionEvent(
+                        now,
+                        self.model.geom(robot).name,
+                        self.model.geom(obstacle).name,
+                        self.semantics.class_name(obstacle),
+                    )
                 )
-            )
-        self._touching = now
+            self._last_touch[obstacle] = now
 
     def ground_truth(self) -> GroundTruth:
         """The robot's true pose and rates now."""

@@ -1,0 +1,233 @@
+"""`husky-sim`: the command line. Thin: parses, calls the library, prints.
+
+Exit codes for every verb: 0 success, 1 the run finished but the mission/check failed,
+2 invalid input (one line naming the field and the value, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from husky_sim.errors import InputError
+
+EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as exit code 2 with one line (argparse's default code)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_INVALID, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="husky-sim", description=__doc__.splitlines()[0])
+    verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+
+    run = verbs.add_parser("run", help="run a scenario headless (default: the obstacle course)")
+    run.add_argument(
+        "scenario", nargs="?", help="scenario YAML (default: the embedded obstacle course)"
+    )
+    _add_output_options(run)
+
+    drive = verbs.add_parser("drive", help="open-loop driving in a world")
+    drive.add_argument("--world", required=True, help="world YAML")
+    source = drive.add_mutually_exclusive_group(required=True)
+    source.add_argument("--v", type=float, help="forward speed (m/s), with --w and --duration")
+    source.add_argument(
+        "--commands", help="CSV with columns t, v, w (each row held until the next)"
+    )
+    drive.add_argument("--w", type=float, default=0.0, help="yaw rate (rad/s)")
+    drive.add_argument("--duration", type=float, help="seconds to drive")
+    drive.add_argument("--start", default="0,0,0", help="start pose X,Y,YAW_DEG (default 0,0,0)")
+    _add_output_options(drive)
+
+    view = verbs.add_parser("view", help="open the composed world in MuJoCo's interactive viewer")
+    view.add_argument("world", help="world YAML")
+
+    bench = verbs.add_parser("bench", help="performance figures (medians of several runs)")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median)")
+    return parser
+
+
+def _add_output_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", help="output folder (default runs/<scenario>-<seed>/)")
+    parser.add_argument("--seed", type=int, help="seed (overrides the scenario's)")
+    parser.add_argument("--no-record", action="store_true", help="do not write run.rrd")
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    args = build_parser().parse_args(argv)
+    try:
+        return _VERBS[args.verb](args)
+    except InputError as error:
+        print(f"husky-sim {args.verb}: error: {error}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("husky-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+def _seeded(scenario, seed: int | None):
+    if seed is None:
+        return scenario
+    if seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {seed}")
+    return replace(scenario, seed=seed)
+
+
+def _out_dir(args: argparse.Namespace, scenario) -> Path:
+    return Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{scenario.seed}"
+
+
+def _report(result) -> int:
+    metrics = result.metrics
+    print(f"scenario        {metrics['scenario']} (seed {metrics['seed']})")
+    print(f"result          {'success' if metrics['success'] else 'FAILED'}: {metrics['reason']}")
+    print(
+        f"simulated       {metrics['sim_time_s']:.1f} s in {metrics['wall_time_s']:.2f} s "
+        f"({metrics['real_time_factor']:.1f}x real time)"
+    )
+    print(f"distance        {metrics['distance_m']:.2f} m, collisions {metrics['collisions']}")
+    if metrics.get("waypoints_total"):
+        print(
+            f"waypoints       {metrics['waypoints_reached']}/{metrics['waypoints_total']} reached, "
+            f"{metrics['waypoints_skipped']} skipped"
+        )
+    if metrics.get("xte_mean_m") is not None:
+        print(
+            f"cross-track     mean {metrics['xte_mean_m']:.3f} m, max {metrics['xte_max_m']:.3f} m"
+        )
+    print(
+        f"outputs         {result.out_dir}/ (metrics.json, trajectory.csv"
+        f"{', run.rrd' if (result.out_dir / 'run.rrd').exists() else ''})"
+    )
+    return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from husky_sim.navigation.open_loop import run_open_loop
+    from husky_sim.scenario import DEFAULT_SCENARIO, load_scenario
+
+    scenario = _seeded(load_scenario(args.scenario or DEFAULT_SCENARIO), args.seed)
+    return _report(run_open_loop(scenario, _out_dir(args, scenario), record=not args.no_record))
+
+
+def _parse_floats(text: str, count: int, name: str) -> tuple[float, ...]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(part) for part in parts)
+    except ValueError:
+        values = ()
+    if len(values) != count or not all(math.isfinite(value) for value in values):
+        raise InputError(f"{name}: expected {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def _read_commands(path: str) -> tuple[tuple[float, float, float], ...]:
+    file = Path(path)
+    if not file.is_file():
+        raise InputError(f"--commands: file not found: {path}")
+    with file.open(newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        columns = {name.strip().lower(): name for name in reader.fieldnames or []}
+        missing = [name for name in ("t", "v", "w") if name not in columns]
+        if missing:
+            raise InputError(f"{path}: expected columns t, v, w; missing {', '.join(missing)}")
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            try:
+                values = tuple(float(row[columns[name]]) for name in ("t", "v", "w"))
+            except (TypeError, ValueError):
+                raise InputError(
+                    f"{path}: line {line}: expected numbers in t, v, w, got {row}"
+                ) from None
+            if not all(math.isfinite(value) for value in values):
+                raise InputError(
+                    f"{path}: line {line}: expected finite numbers, got {list(values)}"
+                )
+            rows.append(values)
+    if not rows:
+        raise InputError(f"{path}: expected at least one command row")
+    return tuple(rows)
+
+
+def _cmd_drive(args: argparse.Namespace) -> int:
+    from husky_sim.navigation.open_loop import run_open_loop
+    from husky_sim.scenario import ScenarioConfig
+    from husky_sim.sim.simulation import StartPose
+    from husky_sim.sim.world_config import load_world
+
+    world = load_world(args.world)
+    if args.commands:
+        commands = _read_commands(args.commands)
+        duration = args.duration or commands[-1][0] + 1.0
+    else:
+        if args.duration is None:
+            raise InputError("--duration: required with --v (seconds to drive)")
+        for name, value in (("--v", args.v), ("--w", args.w)):
+            if not math.isfinite(value):
+                raise InputError(f"{name}: expected a finite number, got {value}")
+        commands = ((0.0, args.v, args.w),)
+        duration = args.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration: expected a positive number of seconds, got {duration}")
+    x, y, yaw = _parse_floats(args.start, 3, "--start")
+    scenario = ScenarioConfig(
+        name=world.name,
+        duration=duration,
+        world=world,
+        start=StartPose(x, y, math.radians(yaw)),
+        commands=commands,
+    )
+    scenario = _seeded(scenario, args.seed)
+    return _report(run_open_loop(scenario, _out_dir(args, scenario), record=not args.no_record))
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from husky_sim.sim.world import build_world
+    from husky_sim.sim.world_config import load_world
+
+    world = build_world(load_world(args.world))
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        print(
+            "husky-sim view: error: no display (DISPLAY is not set); the interactive viewer needs "
+            "a screen. Headless, use `husky-sim run` and open run.rrd in rerun, or save the model "
+            "with `python -m mujoco.viewer --mjcf FILE` on a machine with a display.",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    import mujoco.viewer
+
+    model, _ = world.compile()
+    mujoco.viewer.launch(model)
+    return EXIT_OK
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from husky_sim.bench import run_benchmarks
+
+    if args.repeats < 1:
+        raise InputError(f"--repeats: expected a positive integer, got {args.repeats}")
+    figures = run_benchmarks(repeats=args.repeats)
+    if args.json:
+        print(json.dumps(figures, sort_keys=True))
+    else:
+        for key, value in figures.items():
+            print(f"{key:28s} {value}")
+    return EXIT_OK
+
+
+_VERBS = {"run": _cmd_run, "drive": _cmd_drive, "view": _cmd_view, "bench": _cmd_bench}
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,200 @@
+"""run.rrd: the world, the robot and its commands, logged with rerun.
+
+Entity paths follow the transform tree (STYLE.md): `world` (static, right-handed Z-up),
+`world/terrain`, `world/obstacles/<class>`, `world/husky` (pose each tick), `world/path/driven`,
+`plots/v_cmd`, `plots/w_cmd`. Timelines: `sim_time` (a duration) and `tick` (a sequence).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, GeomSemantics
+
+GEOM = mujoco.mjtGeom
+
+
+def xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo's wxyz quaternion(s) in rerun's xyzw order."""
+    quat = np.asarray(quat_wxyz, dtype=float)
+    return np.concatenate([quat[..., 1:4], quat[..., 0:1]], axis=-1)
+
+
+class RerunRecorder:
+    """Writes one recording to an .rrd file; a disabled recorder logs nothing."""
+
+    def __init__(self, path: Path | None, recording_id: str) -> None:
+        self.enabled = path is not None
+        self._stream = rr.RecordingStream(
+            "husky-sim", recording_id=recording_id, send_properties=False
+        )
+        if path is not None:
+            self._stream.save(str(path))
+        self._driven: list[tuple[float, float, float]] = []
+
+    def set_time(self, t: float, tick: int) -> None:
+        """Select the timelines for the next log calls."""
+        if self.enabled:
+            self._stream.set_time("sim_time", duration=t)
+            self._stream.set_time("tick", sequence=tick)
+
+    def log(self, entity_path: str, entity, static: bool = False) -> None:
+        """Log any rerun archetype (other modules add their own streams through this)."""
+        if self.enabled:
+            self._stream.log(entity_path, entity, static=static)
+
+    def log_world(
+        self, model: mujoco.MjModel, data: mujoco.MjData, semantics: GeomSemantics
+    ) -> None:
+        """Static world geometry: terrain and obstacles coloured by class."""
+        if not self.enabled:
+            return
+        self.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        world_geoms = np.flatnonzero(~semantics.is_robot)
+        boxes, cylinders, ellipsoids = [], [], []
+        for geom_id in world_geoms:
+            geom_type = model.geom_type[geom_id]
+            color = CLASS_COLORS[CLASS_NAMES[semantics.class_id[geom_id]]]
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, data.geom_xmat[geom_id])
+            entry = (
+                data.geom_xpos[geom_id].copy(),
+                model.geom_size[geom_id].copy(),
+                xyzw(quat),
+                color,
+            )
+            if geom_type == GEOM.mjGEOM_BOX:
+                boxes.append(entry)
+            elif geom_type == GEOM.mjGEOM_CYLINDER:
+                cylinders.append(entry)
+            elif geom_type in (GEOM.mjGEOM_ELLIPSOID, GEOM.mjGEOM_SPHERE):
+                ellipsoids.append(entry)
+            elif geom_type in (GEOM.mjGEOM_PLANE, GEOM.mjGEOM_HFIELD, GEOM.mjGEOM_MESH):
+                self._log_surface(model, data, geom_id, color)
+        if boxes:
+            centers, sizes, quats, colors = zip(*boxes, strict=True)
+            self.log(
+                "world/obstacles/boxes",
+                rr.Boxes3D(
+                    centers=centers,
+                    half_sizes=sizes,
+                    quaternions=quats,
+                    colors=colors,
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
+        if cylinders:
+            centers, sizes, quats, colors = zip(*cylinders, strict=True)
+            self.log(
+                "world/obstacles/cylinders",
+                rr.Cylinders3D(
+                    centers=centers,
+                    radii=[s[0] for s in sizes],
+                    lengths=[2 * s[1] for s in sizes],
+                    quaternions=quats,
+                    colors=colors,
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
+        if ellipsoids:
+            centers, sizes, quats, colors = zip(*ellipsoids, strict=True)
+            # a sphere stores only its radius
+            half = [np.array([s[0], s[0], s[0]]) if s[1] == 0 else s for s in sizes]
+            self.log(
+                "world/obstacles/ellipsoids",
+                rr.Ellipsoids3D(
+                    centers=centers,
+                    half_sizes=half,
+                    quaternions=quats,
+                    colors=colors,
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
+        self.log(
+            "world/husky/body",
+            rr.Boxes3D(
+                half_sizes=[[0.495, 0.335, 0.195]],
+                centers=[[0, 0, 0.2]],
+                colors=[CLASS_COLORS["robot"]],
+            ),
+            static=True,
+        )
+
+    def _log_surface(self, model: mujoco.MjModel, data: mujoco.MjData, geom_id: int, color) -> None:
+        vertices, faces = surface_mesh(model, data, geom_id)
+        name = model.geom(geom_id).name or f"geom_{geom_id}"
+        self.log(
+            f"world/terrain/{name}",
+            rr.Mesh3D(
+                vertex_positions=vertices,
+                triangle_indices=faces,
+                albedo_factor=[c / 255 for c in color] + [1.0],
+            ),
+            static=True,
+        )
+
+    def log_pose(self, x: float, y: float, z: float, quat_wxyz: np.ndarray) -> None:
+        """The robot pose now, and the driven path so far."""
+        if not self.enabled:
+            return
+        self.log("world/husky", rr.Transform3D(translation=[x, y, z], quaternion=xyzw(quat_wxyz)))
+        self._driven.append((x, y, z + 0.05))
+        if len(self._driven) % 10 == 1:
+            self.log("world/path/driven", rr.LineStrips3D([self._driven], colors=[[30, 120, 255]]))
+
+    def log_command(self, v: float, w: float) -> None:
+        """Commanded linear and angular velocity as time series."""
+        self.log("plots/v_cmd", rr.Scalars(v))
+        self.log("plots/w_cmd", rr.Scalars(w))
+
+    def close(self) -> None:
+        """Write the full driven path and flush the file."""
+        if not self.enabled:
+            return
+        if self._driven:
+            self.log("world/path/driven", rr.LineStrips3D([self._driven], colors=[[30, 120, 255]]))
+        self._stream.flush()
+        self._stream.disconnect()
+
+
+def surface_mesh(
+    model: mujoco.MjModel, data: mujoco.MjData, geom_id: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame triangle mesh (vertices (N,3), faces (M,3)) of a plane, hfield or mesh geom."""
+    rotation = data.geom_xmat[geom_id].reshape(3, 3)
+    origin = data.geom_xpos[geom_id]
+    geom_type = model.geom_type[geom_id]
+    if geom_type == GEOM.mjGEOM_PLANE:
+        half_x, half_y = model.geom_size[geom_id][:2]
+        local = np.array(
+            [[-half_x, -half_y, 0], [half_x, -half_y, 0], [half_x, half_y, 0], [-half_x, half_y, 0]]
+        )
+        faces = np.array([[0, 1, 2], [0, 2, 3]])
+    elif geom_type == GEOM.mjGEOM_HFIELD:
+        hfield = model.geom_dataid[geom_id]
+        rows, cols = model.hfield_nrow[hfield], model.hfield_ncol[hfield]
+        half_x, half_y, top, _ = model.hfield_size[hfield]
+        start = model.hfield_adr[hfield]
+        heights = model.hfield_data[start : start + rows * cols].reshape(rows, cols) * top
+        xs = np.linspace(-half_x, half_x, cols)
+        ys = np.linspace(-half_y, half_y, rows)
+        grid_x, grid_y = np.meshgrid(xs, ys)
+        local = np.stack([grid_x.ravel(), grid_y.ravel(), heights.ravel()], axis=1)
+        index = np.arange(rows * cols).reshape(rows, cols)
+        a, b = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()
+        c, d = index[1:, 1:].ravel(), index[1:, :-1].ravel()
+        faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    else:
+        mesh = model.geom_dataid[geom_id]
+        vstart, vcount = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        fstart, fcount = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+        local = model.mesh_vert[vstart : vstart + vcount].astype(float)
+        faces = model.mesh_face[fstart : fstart + fcount].astype(np.int64)
+    return local @ rotation.T + origin, faces

@@ -1,0 +1,89 @@
+"""A scenario: world + robot + simulation settings + what to do, from one YAML file.
+
+The world may be inline (a mapping) or a path to a world YAML relative to the scenario file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from husky_sim.config import constrained, from_mapping, load_yaml
+from husky_sim.errors import InputError
+from husky_sim.sim.husky import DriveConfig
+from husky_sim.sim.simulation import SimulationConfig, StartPose
+from husky_sim.sim.world_config import WorldConfig, load_world, world_from_mapping
+
+WORLDS_DIR = Path(__file__).resolve().parents[1] / "worlds"
+DEFAULT_SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_course.yaml"
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Everything one run needs. `commands` is an open-loop schedule of [t (s), v (m/s), w (rad/s)]
+    rows, each held until the next row's time."""
+
+    name: str = "scenario"
+    seed: int = constrained(0, nonnegative=True)
+    duration: float = constrained(60.0, positive=True)  # s of simulated time before a timeout
+    world: WorldConfig = WorldConfig()
+    simulation: SimulationConfig = SimulationConfig()
+    drive: DriveConfig = DriveConfig()
+    start: StartPose = StartPose()
+    commands: tuple[tuple[float, ...], ...] = ()
+
+    def __post_init__(self) -> None:
+        previous = -1.0
+        for index, row in enumerate(self.commands):
+            if len(row) != 3:
+                raise InputError(f"commands[{index}]: expected [t, v, w], got {list(row)}")
+            if row[0] < 0 or row[0] < previous:
+                raise InputError(
+                    f"commands[{index}].t: expected a time >= 0, not before the previous row, "
+                    f"got {row[0]:g}"
+                )
+            previous = row[0]
+        if not self.world.contains(self.start.x, self.start.y, margin=0.5):
+            raise InputError(
+                f"start: expected a pose inside the world {self.world.name!r}, "
+                f"got [{self.start.x:g}, {self.start.y:g}]"
+            )
+
+
+def load_scenario(path: str | Path) -> ScenarioConfig:
+    """Read and validate a scenario YAML file."""
+    path = Path(path)
+    mapping = load_yaml(path)
+    return scenario_from_mapping(mapping, source=str(path), base_dir=path.parent)
+
+
+def scenario_from_mapping(
+    mapping: dict, source: str = "", base_dir: Path | None = None
+) -> ScenarioConfig:
+    """Build a ScenarioConfig; a `world:` string is a world YAML path relative to base_dir."""
+    mapping = dict(mapping)
+    base_dir = base_dir or Path.cwd()
+    world_value = mapping.get("world")
+    if isinstance(world_value, str):
+        world_path = Path(world_value)
+        if not world_path.is_absolute():
+            world_path = base_dir / world_path
+        if not world_path.is_file():
+            prefix = f"{source}: " if source else ""
+            raise InputError(f"{prefix}world: file not found: {world_value}")
+        mapping["world"] = load_world(world_path)
+    elif isinstance(world_value, dict):
+        mapping["world"] = world_from_mapping(
+            world_value, source=source, where="world", base_dir=base_dir
+        )
+    return from_mapping(ScenarioConfig, mapping, source=source)
+
+
+def command_at(commands: tuple[tuple[float, ...], ...], t: float) -> tuple[float, float]:
+    """The (v, w) of the schedule row in force at time t (zero before the first row)."""
+    v, w = 0.0, 0.0
+    for row_t, row_v, row_w in commands:
+        if row_t > t + 1e-9:
+            break
+        v, w = row_v, row_w
+    return v, w

@@ -1,0 +1,187 @@
+"""The CLI end to end in a temporary folder: outputs, exit codes, determinism, bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from husky_sim.cli import main
+
+WORLDS = Path(__file__).resolve().parents[1] / "worlds"
+
+
+def test_drive_writes_trajectory_metrics_and_recording(tmp_path, capsys):
+    out = tmp_path / "drive"
+    code = main(
+        [
+            "drive",
+            "--world",
+            str(WORLDS / "open_field.yaml"),
+            "--v",
+            "0.5",
+            "--w",
+            "0",
+            "--duration",
+            "4",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in (
+        "scenario",
+        "seed",
+        "success",
+        "reason",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "distance_m",
+        "collisions",
+        "waypoints_total",
+        "waypoints_reached",
+        "waypoints_skipped",
+        "xte_mean_m",
+        "xte_max_m",
+        "plans",
+        "plan_time_mean_s",
+        "classify_time_mean_s",
+    ):
+        assert key in metrics
+    assert metrics["success"] is True and metrics["sim_time_s"] == pytest.approx(4.0)
+    assert metrics["distance_m"] == pytest.approx(1.95, abs=0.1)  # 4 s at 0.5 m/s less the ramp
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0].startswith("t,x,y,yaw,lat,lon,v_cmd,w_cmd,xte,target_index")
+    assert len(lines) == 1 + 41
+    assert (out / "run.rrd").stat().st_size > 1000
+    assert "outputs" in capsys.readouterr().out
+
+
+def test_drive_is_deterministic(tmp_path):
+    outputs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        main(
+            [
+                "drive",
+                "--world",
+                str(WORLDS / "rough_terrain.yaml"),
+                "--v",
+                "0.6",
+                "--w",
+                "0.2",
+                "--duration",
+                "3",
+                "--out",
+                str(out),
+                "--no-record",
+            ]
+        )
+        outputs.append((out / "trajectory.csv").read_bytes())
+        assert not (out / "run.rrd").exists()
+    assert outputs[0] == outputs[1]
+
+
+def test_drive_from_commands_csv_and_collision_exit_code(tmp_path):
+    world = tmp_path / "wall.yaml"
+    world.write_text(
+        "size: [30, 30]\nobstacles:\n  - {type: wall, pos: [3, 0], yaw: 90, size: [4, 0.3, 1.5]}\n"
+    )
+    commands = tmp_path / "commands.csv"
+    commands.write_text("t,v,w\n0,0.8,0\n")
+    out = tmp_path / "hit"
+    code = main(
+        [
+            "drive",
+            "--world",
+            str(world),
+            "--commands",
+            str(commands),
+            "--duration",
+            "8",
+            "--out",
+            str(out),
+            "--no-record",
+        ]
+    )
+    assert code == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["collisions"] == 1 and metrics["collision_classes"] == ["wall"]
+    assert metrics["reason"].startswith("collision with wall")
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--v", "nan", "--duration", "2"], "--v: expected a finite number"),
+        (["--v", "0.5"], "--duration: required"),
+        (["--v", "0.5", "--duration", "-1"], "--duration: expected a positive number"),
+        (["--v", "0.5", "--duration", "1", "--start", "500,0,0"], "start: expected a pose inside"),
+        (["--commands", "missing.csv"], "--commands: file not found"),
+    ],
+)
+def test_bad_drive_input_exits_2_with_one_line(tmp_path, capsys, arguments, message):
+    out = tmp_path / "out"
+    code = main(
+        ["drive", "--world", str(WORLDS / "open_field.yaml"), "--out", str(out), *arguments]
+    )
+    assert code == 2
+    error = capsys.readouterr().err.strip()
+    assert message in error and "\n" not in error and "Traceback" not in error
+    assert not out.exists()
+
+
+def test_bad_input_leaves_earlier_outputs_intact(tmp_path):
+    out = tmp_path / "keep"
+    assert (
+        main(
+            [
+                "drive",
+                "--world",
+                str(WORLDS / "open_field.yaml"),
+                "--v",
+                "0.3",
+                "--duration",
+                "1",
+                "--out",
+                str(out),
+                "--no-record",
+            ]
+        )
+        == 0
+    )
+    before = (out / "metrics.json").read_bytes()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("world: {size: [10, 10], unknown_key: 1}\n")
+    assert main(["run", str(bad), "--out", str(out)]) == 2
+    assert (out / "metrics.json").read_bytes() == before
+
+
+def test_run_default_scenario_and_console_script(tmp_path):
+    out = tmp_path / "default"
+    result = subprocess.run(
+        [sys.executable, "-m", "husky_sim.cli", "run", "--out", str(out), "--no-record"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["scenario"] == "obstacle_course" and metrics["collisions"] == 0
+    assert metrics["real_time_factor"] > 1.0
+
+
+def test_view_fails_clearly_headless(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(WORLDS / "open_field.yaml")]) == 1
+    assert "no display" in capsys.readouterr().err
+
+
+def test_unknown_verb_exits_2():
+    with pytest.raises(SystemExit) as error:
+        main(["fly"])
+    assert error.value.code == 2
