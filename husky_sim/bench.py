@@ -6,10 +6,10 @@ import statistics
 import time
 
 from husky_sim.scenario import WORLDS_DIR
-from husky_sim.sim.husky import Twist
 from husky_sim.sim.simulation import Simulation, StartPose
 from husky_sim.sim.world import build_world
 from husky_sim.sim.world_config import load_world
+from husky_sim.types import Twist
 
 
 def physics_rtf(repeats: int, sim_seconds: float = 20.0) -> tuple[float, int]:

@@ -6,10 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from husky_sim.sim.husky import SCENE_XML, DriveConfig, SkidSteerDrive, Twist
+from husky_sim.sim.husky import SCENE_XML, DriveConfig, SkidSteerDrive
 from husky_sim.sim.simulation import Simulation, StartPose
 from husky_sim.sim.world import build_world
 from husky_sim.sim.world_config import ObstacleConfig, TerrainConfig, WorldConfig
+from husky_sim.types import Twist
 
 
 @pytest.fixture(scope="module")

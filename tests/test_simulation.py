@@ -5,10 +5,10 @@ import math
 import pytest
 
 from husky_sim.errors import InputError
-from husky_sim.sim.husky import Twist
 from husky_sim.sim.simulation import Simulation, SimulationConfig, StartPose, steps_per_period
 from husky_sim.sim.world import build_world
 from husky_sim.sim.world_config import ObstacleConfig, WorldConfig
+from husky_sim.types import Twist
 
 
 def test_periods_must_be_whole_multiples_of_the_timestep():

@@ -16,9 +16,9 @@ from tqdm import tqdm
 from husky_sim.recording.metrics import TrajectoryLog, write_metrics
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.scenario import ScenarioConfig, command_at
-from husky_sim.sim.husky import Twist
 from husky_sim.sim.simulation import Simulation
 from husky_sim.sim.world import build_world
+from husky_sim.types import Twist
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from husky_sim.config import constrained
+from husky_sim.types import Twist
 
 HUSKY_DIR = Path(__file__).resolve().parents[2] / "assets" / "husky"
 HUSKY_XML = HUSKY_DIR / "husky.xml"
@@ -38,14 +39,6 @@ class DriveConfig:
     max_linear_acceleration: float = constrained(3.0, positive=True)  # m/s^2, husky_control
     max_angular_acceleration: float = constrained(6.0, positive=True)  # rad/s^2, husky_control
     update_rate_hz: float = constrained(50.0, positive=True)  # diff-drive controller rate
-
-
-@dataclass(frozen=True)
-class Twist:
-    """A velocity command in the robot frame: v (m/s, forward), w (rad/s, yaw rate, CCW +)."""
-
-    v: float = 0.0
-    w: float = 0.0
 
 
 class SkidSteerDrive:

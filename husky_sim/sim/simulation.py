@@ -20,8 +20,9 @@ import numpy as np
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
-from husky_sim.sim.husky import ROOT_BODY, DriveConfig, SkidSteerDrive, Twist
+from husky_sim.sim.husky import ROOT_BODY, DriveConfig, SkidSteerDrive
 from husky_sim.sim.world import World
+from husky_sim.types import Twist
 
 SETTLE_TIME_S = 0.3  # physics run before t = 0 so that the wheels rest on the ground
 # Contacts are checked every 10 physics steps (20 ms at the default step, with the 50 Hz drive

@@ -1,0 +1,170 @@
+"""Heading (yaw) estimators for the tracking loop: GNSS course, IMU yaw, or both fused.
+
+Yaw is in radians, local ENU (0 = east, counter-clockwise positive), wrapped to [-pi, pi).
+Every estimator has `update(t, x, y, imu_yaw, imu_yaw_rate) -> yaw` with t in seconds, (x, y)
+the GNSS position in local metres, and the IMU yaw (rad) and yaw rate (rad/s, about the world z
+axis) or None where no IMU sample is at hand.
+
+- `gnss` (the thesis' choice, Annex A): yaw = atan2 of the displacement since the last anchor fix,
+  updated only once the robot has moved more than `min_displacement` (0.10 m). Assumes forward
+  motion, which the controllers' positive speed floor guarantees.
+- `imu`: the IMU yaw as given (it drifts; the thesis did not trust it).
+- `fused`: a two-state Kalman filter (yaw, gyro bias) that integrates the IMU yaw rate and is
+  corrected by each GNSS course. A course is the direction of a chord, so it is compared with
+  the filter's yaw at the chord's midpoint, which removes the lag of the plain `gnss` estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from husky_sim.config import constrained
+from husky_sim.errors import InputError
+from husky_sim.types import wrap_angle
+
+HEADING_SOURCES = ("gnss", "imu", "fused")
+
+
+@dataclass(frozen=True)
+class HeadingConfig:
+    """The `heading` section. Distances in m, angles in rad (YAML in deg where marked).
+
+    source: which estimator. min_displacement: chord length (m) before a GNSS course is taken.
+    The rest tune `fused`: position_std (m) per fix; yaw_rate_std, gyro white noise
+    (rad/s/sqrt(Hz)); bias_walk_std, gyro bias random walk (rad/s/sqrt(s)); initial_yaw_std and
+    initial_bias_std (rad/s), the prior; missing_rate_std (rad/s), the yaw-rate uncertainty
+    assumed while no IMU rate arrives.
+    """
+
+    source: str = constrained("gnss", choices=HEADING_SOURCES)
+    min_displacement: float = constrained(0.10, positive=True)
+    position_std: float = constrained(0.01, positive=True)
+    yaw_rate_std: float = constrained(0.01, positive=True)
+    bias_walk_std: float = constrained(0.001, nonnegative=True)
+    initial_yaw_std: float = constrained(math.pi, positive=True, unit="deg")
+    initial_bias_std: float = constrained(0.01, positive=True)
+    missing_rate_std: float = constrained(0.5, positive=True)
+
+
+class HeadingEstimator(Protocol):
+    """Yaw (rad, ENU) from the GNSS position (m) and, where available, IMU yaw and yaw rate."""
+
+    def reset(self, initial_yaw: float = 0.0) -> None: ...
+
+    def update(
+        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+    ) -> float: ...
+
+
+class GnssHeading:
+    """Course over ground from successive fixes more than `min_displacement` (m) apart."""
+
+    def __init__(self, min_displacement: float = 0.10, initial_yaw: float = 0.0) -> None:
+        self.min_displacement = min_displacement
+        self.reset(initial_yaw)
+
+    def reset(self, initial_yaw: float = 0.0) -> None:
+        self.yaw = wrap_angle(initial_yaw)
+        self._anchor: tuple[float, float] | None = None
+
+    def update(
+        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+    ) -> float:
+        if self._anchor is None:
+            self._anchor = (x, y)
+        dx, dy = x - self._anchor[0], y - self._anchor[1]
+        if math.hypot(dx, dy) > self.min_displacement:
+            self.yaw = wrap_angle(math.atan2(dy, dx))
+            self._anchor = (x, y)
+        return self.yaw
+
+
+class ImuHeading:
+    """The IMU's yaw; keeps the last value (or the initial yaw) while no sample arrives."""
+
+    def __init__(self, initial_yaw: float = 0.0) -> None:
+        self.reset(initial_yaw)
+
+    def reset(self, initial_yaw: float = 0.0) -> None:
+        self.yaw = wrap_angle(initial_yaw)
+
+    def update(
+        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+    ) -> float:
+        if imu_yaw is not None:
+            self.yaw = wrap_angle(imu_yaw)
+        return self.yaw
+
+
+class FusedHeading:
+    """Kalman filter on (yaw rad, gyro bias rad/s): IMU rate prediction, GNSS course update."""
+
+    def __init__(self, config: HeadingConfig, initial_yaw: float = 0.0) -> None:
+        self.config = config
+        self.reset(initial_yaw)
+
+    def reset(self, initial_yaw: float = 0.0) -> None:
+        self.state = np.array([wrap_angle(initial_yaw), 0.0])
+        self.covariance = np.diag([self.config.initial_yaw_std**2, self.config.initial_bias_std**2])
+        self._time: float | None = None
+        self._anchor: tuple[float, float, float, float] | None = None  # t, x, y, yaw estimate
+
+    @property
+    def yaw(self) -> float:
+        return float(self.state[0])
+
+    def update(
+        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+    ) -> float:
+        if self._time is not None and t > self._time:
+            self._predict(t - self._time, imu_yaw_rate)
+        self._time = t
+        if self._anchor is None:
+            self._anchor = (t, x, y, self.yaw)
+            return self.yaw
+        anchor_time, anchor_x, anchor_y, anchor_yaw = self._anchor
+        chord = math.hypot(x - anchor_x, y - anchor_y)
+        if chord > self.config.min_displacement:
+            course = math.atan2(y - anchor_y, x - anchor_x)
+            self._correct(course, chord, anchor_yaw, 0.5 * (t - anchor_time))
+            self._anchor = (t, x, y, self.yaw)
+        return self.yaw
+
+    def _predict(self, dt: float, yaw_rate: float | None) -> None:
+        config = self.config
+        if yaw_rate is None:
+            rate, rate_variance = 0.0, config.missing_rate_std**2 * dt * dt
+        else:
+            rate, rate_variance = yaw_rate - self.state[1], config.yaw_rate_std**2 * dt
+        self.state[0] = wrap_angle(self.state[0] + rate * dt)
+        transition = np.array([[1.0, -dt if yaw_rate is not None else 0.0], [0.0, 1.0]])
+        noise = np.diag([rate_variance, config.bias_walk_std**2 * dt])
+        self.covariance = transition @ self.covariance @ transition.T + noise
+
+    def _correct(self, course: float, chord: float, anchor_yaw: float, half_span: float) -> None:
+        # Expected course: the yaw halfway along the chord, assuming a steady turn since the anchor.
+        expected = wrap_angle(self.yaw - 0.5 * wrap_angle(self.yaw - anchor_yaw))
+        observation = np.array([1.0, half_span])
+        variance = 2.0 * self.config.position_std**2 / (chord * chord)
+        innovation_variance = float(observation @ self.covariance @ observation) + variance
+        gain = self.covariance @ observation / innovation_variance
+        self.state = self.state + gain * wrap_angle(course - expected)
+        self.state[0] = wrap_angle(self.state[0])
+        self.covariance = (np.eye(2) - np.outer(gain, observation)) @ self.covariance
+
+
+def make_heading_estimator(config: HeadingConfig, initial_yaw: float = 0.0) -> HeadingEstimator:
+    """The estimator named by `config.source`, starting from `initial_yaw` (rad)."""
+    if config.source == "gnss":
+        return GnssHeading(config.min_displacement, initial_yaw)
+    if config.source == "imu":
+        return ImuHeading(initial_yaw)
+    if config.source == "fused":
+        return FusedHeading(config, initial_yaw)
+    raise InputError(
+        f"heading.source: expected one of {', '.join(HEADING_SOURCES)}, got {config.source!r}"
+    )
