@@ -18,6 +18,7 @@ from pathlib import Path
 from husky_sim.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
+EXPERIMENTS = ("controllers", "route")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,8 +50,27 @@ def build_parser() -> argparse.ArgumentParser:
     drive.add_argument("--start", default="0,0,0", help="start pose X,Y,YAW_DEG (default 0,0,0)")
     _add_output_options(drive)
 
+    scan = verbs.add_parser("scan", help="one LiDAR scan from a pose, saved as .npz + PNG preview")
+    scan.add_argument("--world", required=True, help="world YAML")
+    scan.add_argument("--pose", required=True, help="sensor base pose X,Y,YAW_DEG (local metres)")
+    scan.add_argument("--columns", type=int, default=1024, help="512, 1024 or 2048")
+    scan.add_argument("--out", default="scan.npz", help="output .npz (PNG preview beside it)")
+    scan.add_argument("--seed", type=int, default=0, help="noise seed")
+
     view = verbs.add_parser("view", help="open the composed world in MuJoCo's interactive viewer")
     view.add_argument("world", help="world YAML")
+
+    experiment = verbs.add_parser("experiment", help="regenerate a published experiment")
+    experiment.add_argument("name", choices=EXPERIMENTS, help="which experiment")
+    experiment.add_argument("--out", help="output folder (default runs/experiments/<name>/)")
+    experiment.add_argument(
+        "--modes", default="kinematic,physics", help="controllers: kinematic and/or physics"
+    )
+    experiment.add_argument("--seed", type=int, default=0, help="noise seed")
+
+    from husky_sim.planning.plan_cli import add_plan_parser
+
+    add_plan_parser(verbs)
 
     bench = verbs.add_parser("bench", help="performance figures (medians of several runs)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
@@ -119,7 +139,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from husky_sim.scenario import DEFAULT_SCENARIO, load_scenario
 
     scenario = _seeded(load_scenario(args.scenario or DEFAULT_SCENARIO), args.seed)
-    return _report(run_open_loop(scenario, _out_dir(args, scenario), record=not args.no_record))
+    out_dir, record = _out_dir(args, scenario), not args.no_record
+    if scenario.mission is not None:
+        from husky_sim.navigation.mission import run_mission
+
+        return _report(run_mission(scenario, out_dir, record=record))
+    return _report(run_open_loop(scenario, out_dir, record=record))
 
 
 def _parse_floats(text: str, count: int, name: str) -> tuple[float, ...]:
@@ -193,6 +218,65 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     return _report(run_open_loop(scenario, _out_dir(args, scenario), record=not args.no_record))
 
 
+def _cmd_scan(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from husky_sim.recording.metrics import atomic_write_bytes
+    from husky_sim.recording.scan_plot import plot_scan_birdseye
+    from husky_sim.sensors.lidar import Lidar, LidarConfig
+    from husky_sim.sensors.raycast import Raycaster
+    from husky_sim.sensors.suite import sensor_rng
+    from husky_sim.sim.simulation import Simulation, StartPose
+    from husky_sim.sim.world import build_world
+    from husky_sim.sim.world_config import load_world
+
+    world_config = load_world(args.world)
+    x, y, yaw = _parse_floats(args.pose, 3, "--pose")
+    if not world_config.contains(x, y, margin=0.5):
+        half_x, half_y = world_config.half_extent
+        raise InputError(
+            f"--pose: expected a point inside the world (|x| <= {half_x:g}, "
+            f"|y| <= {half_y:g}), got [{x:g}, {y:g}]"
+        )
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise InputError(f"--out: expected a .npz file name, got {args.out!r}")
+    config = LidarConfig(columns=args.columns) if args.columns in (512, 1024, 2048) else None
+    if config is None:
+        raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
+    sim = Simulation(build_world(world_config), start=StartPose(x, y, math.radians(yaw)))
+    raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
+    lidar = Lidar(config, sim.model, sim.semantics, sensor_rng(args.seed, "lidar"), raycaster)
+    cloud = lidar.sample(sim.data)
+    import io
+
+    buffer = io.BytesIO()
+    np.savez_compressed(
+        buffer,
+        points=cloud.points,
+        sensor_position=cloud.sensor_position,
+        sensor_rotation=cloud.sensor_rotation,
+        stamp=cloud.stamp,
+        beams=cloud.beams,
+        columns=cloud.columns,
+    )
+    atomic_write_bytes(out, buffer.getvalue())
+    preview = plot_scan_birdseye(
+        cloud.points,
+        out.with_suffix(".png"),
+        title=f"{world_config.name} at ({x:g}, {y:g}, {yaw:g} deg): {cloud.points.size} points",
+    )
+    labels, counts = np.unique(cloud.points["label"], return_counts=True)
+    from husky_sim.sim.semantics import CLASS_NAMES
+
+    summary = ", ".join(f"{CLASS_NAMES[k]} {c}" for k, c in zip(labels, counts, strict=True))
+    print(f"{cloud.points.size} points ({summary})")
+    print(f"wrote {out} and {preview}")
+    return EXIT_OK
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from husky_sim.sim.world import build_world
     from husky_sim.sim.world_config import load_world
@@ -213,6 +297,29 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    out = Path(args.out) if args.out else Path("runs") / "experiments" / args.name
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.name == "controllers":
+        from husky_sim.experiments.controllers import run_controllers_experiment
+        from husky_sim.experiments.physics import physics_runner
+
+        modes = tuple(mode.strip() for mode in args.modes.split(",") if mode.strip())
+        metrics = run_controllers_experiment(out, modes=modes, physics_runner=physics_runner)
+        passed = all(
+            check.get("lyapunov_beats_pd_everywhere", True) for check in metrics["checks"].values()
+        )
+    else:
+        from husky_sim.experiments.route import run_route_experiment
+
+        metrics = run_route_experiment(out, seed=args.seed)
+        passed = all(row["success"] for row in metrics["rows"])
+    print((out / "table.md").read_text(), end="")
+    print(f"outputs         {out}/ (table.md, table.csv, metrics.json, figures)")
+    return EXIT_OK if passed else EXIT_FAILED
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from husky_sim.bench import run_benchmarks
 
@@ -227,7 +334,22 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS = {"run": _cmd_run, "drive": _cmd_drive, "view": _cmd_view, "bench": _cmd_bench}
+_VERBS = {
+    "run": _cmd_run,
+    "drive": _cmd_drive,
+    "scan": _cmd_scan,
+    "view": _cmd_view,
+    "bench": _cmd_bench,
+    "plan": lambda args: _plan(args),
+    "experiment": _cmd_experiment,
+}
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from husky_sim.planning.plan_cli import cmd_plan
+
+    return cmd_plan(args)
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -127,13 +127,13 @@ def _convert(hint: Any, value: Any, path: str, metadata: typing.Mapping[str, Any
         if value is None and type(None) in args:
             return None
         options = [arg for arg in args if arg is not type(None)]
-        errors = []
+        errors: list[_FieldError] = []
         for option in options:
             try:
                 return _convert(option, value, path, metadata)
             except _FieldError as error:
-                errors.append(error.message)
-        raise _FieldError(path, errors[0])
+                errors.append(error)
+        raise errors[0]
     if origin is Literal:
         if value not in args:
             allowed = ", ".join(repr(arg) for arg in args)

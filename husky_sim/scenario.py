@@ -9,7 +9,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from husky_sim.config import constrained, from_mapping, load_yaml
+from husky_sim.control.controllers import ControllerConfig
+from husky_sim.control.heading import HeadingConfig
 from husky_sim.errors import InputError
+from husky_sim.navigation.mission_config import MissionConfig
+from husky_sim.sensors.suite import SensorsConfig
 from husky_sim.sim.husky import DriveConfig
 from husky_sim.sim.simulation import SimulationConfig, StartPose
 from husky_sim.sim.world_config import WorldConfig, load_world, world_from_mapping
@@ -20,8 +24,12 @@ DEFAULT_SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_course.yaml"
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """Everything one run needs. `commands` is an open-loop schedule of [t (s), v (m/s), w (rad/s)]
-    rows, each held until the next row's time."""
+    """Everything one run needs.
+
+    With a `mission` the robot drives its route closed-loop (sensors -> estimate -> controller);
+    without one it follows `commands`, an open-loop schedule of [t (s), v (m/s), w (rad/s)] rows,
+    each held until the next row's time.
+    """
 
     name: str = "scenario"
     seed: int = constrained(0, nonnegative=True)
@@ -31,6 +39,11 @@ class ScenarioConfig:
     drive: DriveConfig = DriveConfig()
     start: StartPose = StartPose()
     commands: tuple[tuple[float, ...], ...] = ()
+    mission: MissionConfig | None = None
+    controller: ControllerConfig = ControllerConfig()
+    heading: HeadingConfig = HeadingConfig()
+    sensors: SensorsConfig = SensorsConfig()
+    base_dir: str = ""  # folder relative paths (route CSVs) resolve against; set by the loader
 
     def __post_init__(self) -> None:
         previous = -1.0
@@ -43,6 +56,13 @@ class ScenarioConfig:
                     f"got {row[0]:g}"
                 )
             previous = row[0]
+        if self.mission is not None and self.commands:
+            raise InputError("commands: expected either a mission or open-loop commands, not both")
+        if abs(self.controller.control_period - self.simulation.control_period) > 1e-9:
+            raise InputError(
+                f"controller.control_period: expected the simulation's control period "
+                f"{self.simulation.control_period:g} s, got {self.controller.control_period:g}"
+            )
         if not self.world.contains(self.start.x, self.start.y, margin=0.5):
             raise InputError(
                 f"start: expected a pose inside the world {self.world.name!r}, "
@@ -76,6 +96,7 @@ def scenario_from_mapping(
         mapping["world"] = world_from_mapping(
             world_value, source=source, where="world", base_dir=base_dir
         )
+    mapping.setdefault("base_dir", str(base_dir))
     return from_mapping(ScenarioConfig, mapping, source=source)
 
 

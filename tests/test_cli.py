@@ -185,3 +185,49 @@ def test_unknown_verb_exits_2():
     with pytest.raises(SystemExit) as error:
         main(["fly"])
     assert error.value.code == 2
+
+
+def test_scan_writes_npz_and_preview(tmp_path, capsys):
+    import numpy as np
+
+    out = tmp_path / "scan.npz"
+    code = main(
+        [
+            "scan",
+            "--world",
+            str(WORLDS / "obstacle_course.yaml"),
+            "--pose",
+            "18,0,90",
+            "--columns",
+            "512",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    scan = np.load(out)
+    points = scan["points"]
+    assert set(("x", "y", "z", "range", "ring", "column", "t", "intensity", "label")) <= set(
+        points.dtype.names
+    )
+    assert points["ring"].max() == 127 and points["column"].max() == 511
+    assert np.all(points["range"] >= 0.8)
+    assert scan["sensor_position"][2] == pytest.approx(0.70, abs=0.02)
+    assert (tmp_path / "scan.png").stat().st_size > 10_000
+    assert "points" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--pose", "180,0,0"], "--pose: expected a point inside the world"),
+        (["--pose", "1,2"], "--pose: expected 3 comma-separated numbers"),
+        (["--pose", "0,0,0", "--columns", "1000"], "--columns: expected 512, 1024 or 2048"),
+    ],
+)
+def test_scan_bad_input_exits_2(tmp_path, capsys, arguments, message):
+    out = tmp_path / "scan.npz"
+    code = main(["scan", "--world", str(WORLDS / "open_field.yaml"), "--out", str(out), *arguments])
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()

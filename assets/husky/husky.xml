@@ -55,13 +55,13 @@
       <geom name="lidar_housing" class="collision" type="cylinder" size="0.0435 0.037" pos="0.2 0 0.70"/>
       <geom name="lidar_housing_visual" class="visual" type="cylinder" size="0.0435 0.037"
             pos="0.2 0 0.70" material="sensor_grey"/>
-      <geom name="gnss_pole" class="visual" type="cylinder" size="0.01 0.2" pos="-0.25 0 0.58"
+      <geom name="gnss_pole" class="visual" type="cylinder" size="0.01 0.2" pos="0 0 0.58"
             material="sensor_grey"/>
       <geom name="gnss_antenna_visual" class="visual" type="cylinder" size="0.07 0.02"
-            pos="-0.25 0 0.80" material="husky_black"/>
+            pos="0 0 0.80" material="husky_black"/>
       <site name="imu" pos="0 0 0.25" size="0.02"/>
       <site name="lidar" pos="0.2 0 0.70" size="0.02"/>
-      <site name="gnss_antenna" pos="-0.25 0 0.80" size="0.02"/>
+      <site name="gnss_antenna" pos="0 0 0.80" size="0.02"/>
       <camera name="front_camera" pos="0.47 0 0.33" xyaxes="0 -1 0 0 0 1" fovy="60"/>
       <camera name="chase_camera" pos="-3.0 0 1.8" xyaxes="0 -1 0 0.45 0 0.89" fovy="60" mode="trackcom"/>
 

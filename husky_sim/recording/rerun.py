@@ -16,6 +16,14 @@ import rerun as rr
 from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, GeomSemantics
 
 GEOM = mujoco.mjtGeom
+# FixStatus order: NO_FIX grey, SPS red, DGPS orange, RTK float yellow, RTK fixed green
+_FIX_COLORS = {
+    0: (128, 128, 128),
+    1: (220, 40, 40),
+    2: (240, 140, 0),
+    3: (230, 220, 0),
+    4: (40, 200, 60),
+}
 
 
 def xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -148,6 +156,40 @@ class RerunRecorder:
         self._driven.append((x, y, z + 0.05))
         if len(self._driven) % 10 == 1:
             self.log("world/path/driven", rr.LineStrips3D([self._driven], colors=[[30, 120, 255]]))
+
+    def log_route(
+        self, waypoints: np.ndarray, latitudes: np.ndarray, longitudes: np.ndarray
+    ) -> None:
+        """The global route: 3D line + waypoints over the world, and a GeoLineString (map view)."""
+        if not self.enabled:
+            return
+        points = np.column_stack([waypoints, np.full(len(waypoints), 0.05)])
+        self.log(
+            "world/plan/global", rr.LineStrips3D([points], colors=[[255, 140, 0]]), static=True
+        )
+        self.log(
+            "world/plan/waypoints",
+            rr.Points3D(points, radii=0.08, colors=[[255, 90, 0]]),
+            static=True,
+        )
+        self.log(
+            "map/route",
+            rr.GeoLineStrings(
+                lat_lon=[np.column_stack([latitudes, longitudes])], colors=[[255, 140, 0]]
+            ),
+            static=True,
+        )
+
+    def log_fix(self, fix) -> None:
+        """A GNSS fix: a map point (lat/lon) and a local point, coloured by fix status."""
+        if not self.enabled or not np.isfinite(fix.latitude):
+            return
+        color = _FIX_COLORS.get(int(fix.status), (200, 200, 200))
+        self.log(
+            "map/gnss",
+            rr.GeoPoints(lat_lon=[[fix.latitude, fix.longitude]], radii=0.3, colors=[color]),
+        )
+        self.log("world/gnss", rr.Points3D([[fix.x, fix.y, fix.z]], radii=0.05, colors=[color]))
 
     def log_command(self, v: float, w: float) -> None:
         """Commanded linear and angular velocity as time series."""

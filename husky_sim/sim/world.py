@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from husky_sim.errors import InputError
 from husky_sim.sim.husky import HUSKY_XML, ROOT_BODY
 from husky_sim.sim.semantics import CLASS_COLORS, CLASS_IDS, GROUND_CLASSES, GeomSemantics
 from husky_sim.sim.terrain import HeightGrid, make_height_grid
@@ -95,7 +97,24 @@ def build_world(config: WorldConfig) -> World:
     world = World(config, spec, builder.geom_classes, heights, tuple(placed))
     for index, obstacle in enumerate(placed):
         builder.add_obstacle(index, obstacle, world.ground_height(obstacle.x, obstacle.y))
+    if config.osm:
+        _add_osm(config, builder, world)
     return world
+
+
+def _add_osm(config: WorldConfig, builder: _Builder, world: World) -> None:
+    """Buildings, roads, parkings and trees of the world's OSM extract."""
+    from husky_sim.geo import LocalFrame
+    from husky_sim.planning.osm import load_osm
+    from husky_sim.sim.osm_world import add_osm_features
+
+    path = Path(config.osm)
+    if not path.is_absolute():
+        path = Path(config.base_dir) / path
+    if not path.is_file():
+        raise InputError(f"osm: file not found: {config.osm}")
+    frame = LocalFrame(config.reference.latitude, config.reference.longitude)
+    add_osm_features(builder.spec, builder.geom_classes, load_osm(path, frame), world.ground_height)
 
 
 def _place(obstacle: ObstacleConfig) -> PlacedObstacle:

@@ -95,6 +95,7 @@ class WorldConfig:
     obstacles: tuple[ObstacleConfig, ...] = ()
     scatter: tuple[ScatterConfig, ...] = ()
     keepout: tuple[tuple[float, ...], ...] = ()  # [x, y, radius] circles kept free of scatter
+    osm: str = ""  # OpenStreetMap extract (relative to the YAML) adding buildings, roads, trees
     base_dir: str = ""  # folder relative file paths resolve against (set by the loader)
 
     def __post_init__(self) -> None:
@@ -118,6 +119,8 @@ class WorldConfig:
                     f"scatter[{index}].region: expected [xmin, ymin, xmax, ymax] with min < max, "
                     f"got {list(scatter.region)}"
                 )
+        if self.osm and not self.osm.endswith(".osm"):
+            raise InputError(f"osm: expected an .osm file, got {self.osm!r}")
         if self.terrain.type == "file" and not self.terrain.file:
             raise InputError("terrain.file: required when terrain.type is 'file'")
 

@@ -1,0 +1,90 @@
+"""Physics-mode runs for the experiments: the MuJoCo Husky with RTK GNSS and a heading estimator.
+
+`physics_runner` implements the controllers experiment's PhysicsRunner protocol: it drives the
+simulated robot through a waypoint path on open grass and returns the per-tick log.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+
+from husky_sim.control.controllers import ControllerConfig
+from husky_sim.control.heading import HeadingConfig
+from husky_sim.navigation.mission import WaypointMission
+from husky_sim.navigation.mission_config import MissionConfig
+from husky_sim.planning.routes import RouteConfig
+from husky_sim.recording.metrics import TRAJECTORY_COLUMNS
+from husky_sim.recording.rerun import RerunRecorder
+from husky_sim.scenario import WORLDS_DIR, ScenarioConfig
+from husky_sim.sensors.lidar import LidarConfig
+from husky_sim.sensors.suite import SensorsConfig
+from husky_sim.sim.simulation import Simulation, StartPose
+from husky_sim.sim.world import build_world
+from husky_sim.sim.world_config import load_world
+
+NO_LIDAR = SensorsConfig(lidar=LidarConfig(enabled=False))
+
+
+def mission_log(mission: WaypointMission) -> dict[str, np.ndarray]:
+    """The mission's trajectory rows as arrays keyed by column name (empty cells -> NaN)."""
+    columns = list(zip(*mission.trajectory.rows, strict=True))
+    return {
+        name: np.array([np.nan if value is None else value for value in column], dtype=float)
+        for name, column in zip(TRAJECTORY_COLUMNS, columns, strict=True)
+    }
+
+
+def run_physics_mission(scenario: ScenarioConfig) -> tuple[WaypointMission, dict]:
+    """Run a scenario's mission without writing files; return the mission and its outcome."""
+    sim = Simulation(
+        build_world(scenario.world), scenario.simulation, scenario.drive, scenario.start
+    )
+    mission = WaypointMission(scenario, sim, RerunRecorder(None, ""))
+    return mission, mission.run()
+
+
+def physics_runner(
+    path_waypoints: np.ndarray,
+    controller_config: ControllerConfig,
+    *,
+    reach_precision: float,
+    advance_when_passed: bool,
+    time_limit: float,
+    heading: HeadingConfig | None = None,
+    seed: int = 0,
+) -> Mapping[str, np.ndarray]:
+    """Drive `path_waypoints[1:]` from `path_waypoints[0]` (facing row 1) on open grass."""
+    path = np.asarray(path_waypoints, dtype=float)
+    start_yaw = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
+    scenario = ScenarioConfig(
+        name="controllers-physics",
+        seed=seed,
+        duration=time_limit,
+        world=load_world(WORLDS_DIR / "open_field.yaml"),
+        start=StartPose(float(path[0, 0]), float(path[0, 1]), start_yaw),
+        mission=MissionConfig(
+            route=RouteConfig(waypoints_xy=tuple(map(tuple, path[1:].tolist()))),
+            precision=reach_precision,
+            advance_when_passed=advance_when_passed,
+            stuck_time_s=time_limit,
+        ),
+        controller=replace(controller_config),
+        heading=heading or HeadingConfig(),
+        sensors=NO_LIDAR,
+    )
+    mission, outcome = run_physics_mission(scenario)
+    log = mission_log(mission)
+    return {
+        "t": log["t"],
+        "x": log["x"],
+        "y": log["y"],
+        "yaw": log["yaw"],
+        "v": log["v_cmd"],
+        "w": log["w_cmd"],
+        "target_index": log["target_index"].astype(int) + 1,
+        "completed": outcome["success"],
+    }

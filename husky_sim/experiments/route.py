@@ -1,0 +1,119 @@
+"""Experiment `route` (thesis chapter 7): the recorded 173 m campus loop, followed by the
+simulated Husky with RTK GNSS, forwards, with `follow_reverse`, and with `recover_route` from
+mid-route; table beside the real robot's 0.054 m mean / 0.173 m max XTE, and one figure."""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from husky_sim.experiments.physics import mission_log, run_physics_mission
+from husky_sim.recording.metrics import atomic_write_text, write_metrics
+from husky_sim.scenario import WORLDS_DIR, load_scenario
+from husky_sim.sim.simulation import StartPose
+
+THESIS_XTE_MEAN_M = 0.054
+THESIS_XTE_MAX_M = 0.173
+SCENARIO = WORLDS_DIR / "scenarios" / "route_campus_loop.yaml"
+
+
+def _variants(base):
+    """Forward, reversed, and recovered from the route point nearest a mid-route start."""
+    mission = base.mission
+    forward = base
+    reverse = replace(
+        base, mission=replace(mission, route=replace(mission.route, follow_reverse=True))
+    )
+    mid_start = StartPose(20.0, 35.0, 0.0)  # beside the loop's far side
+    recover = replace(
+        base,
+        start=mid_start,
+        mission=replace(mission, route=replace(mission.route, recover_route=True)),
+    )
+    return {"forward": forward, "follow_reverse": reverse, "recover_route": recover}
+
+
+def run_route_experiment(out_dir: Path, seed: int = 0) -> dict:
+    """Run the three variants; write table.md, table.csv, route.png and metrics.json."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    base = replace(load_scenario(SCENARIO), seed=seed)
+    rows, tracks, route = [], {}, None
+    for name, scenario in _variants(base).items():
+        mission, outcome = run_physics_mission(scenario)
+        log = mission_log(mission)
+        if name == "forward":
+            route = mission.route.waypoints
+        tracks[name] = (log["x"], log["y"])
+        rows.append(
+            {
+                "variant": name,
+                "success": outcome["success"],
+                "waypoints": f"{outcome['waypoints_reached']}/{outcome['waypoints_total']}",
+                "distance_m": round(outcome["distance_m"], 1),
+                "time_s": round(float(log["t"][-1]), 1),
+                "xte_mean_m": round(outcome["xte_mean_m"], 4),
+                "xte_max_m": round(outcome["xte_max_m"], 4),
+                "v_cmd_range": _band(log["v_cmd"]),
+            }
+        )
+    _write_tables(rows, out_dir)
+    _plot(route, tracks, out_dir / "route.png")
+    metrics = {
+        "experiment": "route",
+        "seed": seed,
+        "rows": rows,
+        "thesis": {"xte_mean_m": THESIS_XTE_MEAN_M, "xte_max_m": THESIS_XTE_MAX_M},
+    }
+    write_metrics(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+def _band(v_cmd: np.ndarray) -> str:
+    moving = v_cmd[v_cmd > 0]
+    return f"{moving.min():.2f}-{moving.max():.2f}" if moving.size else "-"
+
+
+def _write_tables(rows: list[dict], out_dir: Path) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out_dir / "table.csv", buffer.getvalue())
+    header = (
+        "| variant | success | waypoints | distance (m) | time (s) | XTE mean (m) | XTE max (m) |"
+    )
+    thesis = (
+        f"| thesis, real Husky | yes | - | 173 | - | {THESIS_XTE_MEAN_M} | {THESIS_XTE_MAX_M} |"
+    )
+    lines = [header + " v_cmd (m/s) |", "|---|---|---|---|---|---|---|---|", thesis + " 0.1-0.3 |"]
+    for row in rows:
+        lines.append(
+            f"| {row['variant']} | {'yes' if row['success'] else 'no'} | {row['waypoints']} | "
+            f"{row['distance_m']} | {row['time_s']} | {row['xte_mean_m']} | {row['xte_max_m']} | "
+            f"{row['v_cmd_range']} |"
+        )
+    atomic_write_text(out_dir / "table.md", "\n".join(lines) + "\n")
+
+
+def _plot(route: np.ndarray, tracks: dict, out_path: Path) -> None:
+    figure = Figure(figsize=(8, 7), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot()
+    axes.plot(route[:, 0], route[:, 1], "k.", ms=3, label="route waypoints (1.2 m)")
+    for (name, (x, y)), color in zip(
+        tracks.items(), ("tab:blue", "tab:orange", "tab:green"), strict=True
+    ):
+        axes.plot(x, y, color=color, lw=1.0, label=name)
+    axes.set_aspect("equal")
+    axes.set_xlabel("x east (m)")
+    axes.set_ylabel("y north (m)")
+    axes.legend()
+    axes.set_title("campus loop: forward, follow_reverse, recover_route (RTK, Lyapunov)")
+    figure.savefig(out_path, dpi=120)

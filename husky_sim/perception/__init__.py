@@ -1,0 +1,1 @@
+"""husky_sim.perception"""

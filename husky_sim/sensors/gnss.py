@@ -1,0 +1,255 @@
+"""Harxon TS100 GNSS receiver with RTK corrections from a base station -> `NavSatFix`.
+
+Error model (local ENU, metres): per fix mode a horizontal RMS (DRMS, i.e. sqrt(E[de^2+dn^2]))
+from the TS100 sheet, vertical RMS = vertical_factor x horizontal RMS, split into white noise and
+a first-order Gauss-Markov part (correlation time `correlation_time_s`) so consecutive fixes
+wander like a receiver's instead of jittering independently. RTK fixed adds 1 ppm of the distance
+to the base station.
+
+Mode logic, per fix: scheduled outages give NO_FIX; RTK needs `corrections: rtk` and the base
+within `base_range_m` (beyond: DGPS, or SPS without corrections). Sky blockage is the share of
+a fixed fan of rays from the antenna (above the elevation mask) that hit a world geom: above
+`max_blocked_share` RTK fixed drops to float and a multipath bias grows with the blocked share;
+above `no_fix_blocked_share` there is no fix. RTK fixed returns only after the sky (and the
+signal) has been clear for `reacquire_s`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import mujoco
+import numpy as np
+
+from husky_sim.config import constrained
+from husky_sim.errors import InputError
+from husky_sim.geo import LocalFrame
+from husky_sim.sensors.raycast import Raycaster
+from husky_sim.sim.semantics import GeomSemantics
+
+
+class FixStatus(IntEnum):
+    """Fix quality, ordered worst to best (compare with <, >=)."""
+
+    NO_FIX = 0
+    SPS = 1
+    DGPS = 2
+    RTK_FLOAT = 3
+    RTK_FIXED = 4
+
+
+@dataclass(frozen=True)
+class GnssConfig:
+    """YAML section `gnss`. RMS figures are horizontal DRMS in metres."""
+
+    enabled: bool = constrained(True)
+    rate_hz: float = constrained(10.0, positive=True, max=10.0)
+    latency_s: float = constrained(0.0, nonnegative=True)
+    site: str = constrained("gnss_antenna")
+    corrections: str = constrained("rtk", choices=("rtk", "dgps", "none"))
+    base_position_m: tuple[float, float, float] = constrained((0.0, 0.0, 0.0))  # local ENU
+    base_range_m: float = constrained(1500.0, positive=True)
+    reference_altitude_m: float = constrained(0.0)  # altitude of local z = 0
+    sps_rms_m: float = constrained(1.5, positive=True)
+    dgps_rms_m: float = constrained(0.4, positive=True)
+    rtk_float_rms_m: float = constrained(0.2, positive=True)
+    rtk_fixed_rms_m: float = constrained(0.01, positive=True)
+    rtk_ppm: float = constrained(1.0, nonnegative=True)  # of the distance to the base
+    vertical_factor: float = constrained(1.7, positive=True)
+    correlated_share: float = constrained(0.7, min=0.0, max=1.0)  # of the error variance
+    correlation_time_s: float = constrained(30.0, positive=True)
+    elevation_mask: float = constrained(math.radians(15.0), unit="deg", min=0.0, max=89.0)
+    sky_azimuths: int = constrained(24, min=4)
+    sky_elevations: int = constrained(4, min=1)
+    sky_ray_length_m: float = constrained(300.0, positive=True)
+    max_blocked_share: float = constrained(0.3, min=0.0, max=1.0)  # above: RTK fixed -> float
+    no_fix_blocked_share: float = constrained(0.9, min=0.0, max=1.0)  # above: no fix
+    reacquire_s: float = constrained(10.0, nonnegative=True)
+    multipath_m: float = constrained(0.5, nonnegative=True)  # bias RMS with the sky all blocked
+    multipath_time_s: float = constrained(60.0, positive=True)
+    outages: tuple[tuple[float, float], ...] = constrained(())  # [[t0, t1], ...] s, NO_FIX
+
+    def __post_init__(self) -> None:
+        for index, (start, stop) in enumerate(self.outages):
+            if not (math.isfinite(start) and math.isfinite(stop) and stop > start):
+                raise InputError(
+                    f"outages[{index}]: expected [t0, t1] with t1 > t0, got [{start:g}, {stop:g}]"
+                )
+        if self.no_fix_blocked_share < self.max_blocked_share:
+            raise InputError(
+                f"no_fix_blocked_share: expected >= max_blocked_share "
+                f"({self.max_blocked_share:g}), got {self.no_fix_blocked_share:g}"
+            )
+
+
+@dataclass(frozen=True)
+class NavSatFix:
+    """One fix (like sensor_msgs/NavSatFix), plus the same noisy position in the local frame.
+
+    latitude/longitude in degrees (WGS84), altitude and x, y, z in metres (x, y, z: local ENU
+    about the scenario reference); all NaN when status is NO_FIX. position_covariance: 3x3 ENU,
+    m^2, the receiver's own error estimate. sky_blocked_share: share of sky rays blocked.
+    """
+
+    stamp: float
+    latitude: float
+    longitude: float
+    altitude: float
+    status: FixStatus
+    position_covariance: np.ndarray
+    x: float
+    y: float
+    z: float
+    sky_blocked_share: float
+    frame_id: str = "gnss_antenna"
+
+
+class Gnss:
+    """GNSS receiver at the `gnss_antenna` site; `sample(data)` returns the fix at data.time."""
+
+    def __init__(
+        self,
+        config: GnssConfig,
+        model: mujoco.MjModel,
+        semantics: GeomSemantics,
+        frame: LocalFrame,
+        rng: np.random.Generator,
+        raycaster: Raycaster | None,
+    ) -> None:
+        """raycaster: the world's scene for sky blockage (None: open sky everywhere)."""
+        self.config = config
+        self.model = model
+        self.frame = frame
+        self.rng = rng
+        self.raycaster = raycaster
+        self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, config.site)
+        if self.site_id < 0:
+            raise InputError(f"gnss.site: no site named {config.site!r} in the model")
+        # The robot never shades its own antenna, even in a scene built with the robot in it.
+        self._robot_geom = np.append(semantics.is_robot, False)
+        self.sky_directions = _sky_directions(
+            config.elevation_mask, config.sky_elevations, config.sky_azimuths
+        )
+        self._base = np.asarray(config.base_position_m, dtype=np.float64)
+        self._correlated = np.zeros(3)  # unit-variance Gauss-Markov states, ENU
+        self._multipath = np.zeros(3)
+        self._last_time: float | None = None
+        self._clear_since = -math.inf  # start as a converged receiver
+
+    def sample(self, data: mujoco.MjData) -> NavSatFix:
+        """The fix at data.time from the antenna's true position (kinematics must be current)."""
+        config = self.config
+        time = float(data.time)
+        antenna = data.site_xpos[self.site_id].copy()
+        self._advance(time)
+        blocked = self.sky_blocked_share(antenna)
+        status = self._status(time, antenna, blocked)
+        if status == FixStatus.NO_FIX:
+            nan = math.nan
+            covariance = np.full((3, 3), nan)
+            return NavSatFix(time, nan, nan, nan, status, covariance, nan, nan, nan, blocked)
+        sigma = self._sigma(status, antenna)
+        white = self.rng.standard_normal(3)
+        share = config.correlated_share
+        error = sigma * (math.sqrt(share) * self._correlated + math.sqrt(1.0 - share) * white)
+        variance = sigma**2
+        if status <= FixStatus.RTK_FLOAT:
+            multipath = config.multipath_m * blocked / math.sqrt(2.0)
+            multipath_sigma = np.array([multipath, multipath, multipath * config.vertical_factor])
+            error += multipath_sigma * self._multipath
+            variance = variance + multipath_sigma**2
+        position = antenna + error
+        latitude, longitude = self.frame.to_latlon(position[0], position[1])
+        return NavSatFix(
+            stamp=time,
+            latitude=float(latitude),
+            longitude=float(longitude),
+            altitude=config.reference_altitude_m + float(position[2]),
+            status=status,
+            position_covariance=np.diag(variance),
+            x=float(position[0]),
+            y=float(position[1]),
+            z=float(position[2]),
+            sky_blocked_share=blocked,
+        )
+
+    def sky_blocked_share(self, antenna: np.ndarray) -> float:
+        """Share (0..1) of the sky rays from `antenna` (world, m) that hit a non-robot geom."""
+        if self.raycaster is None:
+            return 0.0
+        origins = np.broadcast_to(antenna, self.sky_directions.shape)
+        hits = self.raycaster.cast(origins, self.sky_directions)
+        blocked = (hits.distance <= self.config.sky_ray_length_m) & ~self._robot_geom[hits.geom_id]
+        return float(np.mean(blocked))
+
+    def _advance(self, time: float) -> None:
+        """Step the Gauss-Markov states to `time` (drawn stationary on the first fix)."""
+        config = self.config
+        if self._last_time is None or time < self._last_time:
+            self._correlated = self.rng.standard_normal(3)
+            self._multipath = self.rng.standard_normal(3)
+        else:
+            elapsed = time - self._last_time
+            states = (
+                (self._correlated, config.correlation_time_s),
+                (self._multipath, config.multipath_time_s),
+            )
+            for state, tau in states:
+                decay = math.exp(-elapsed / tau)
+                state *= decay
+                state += math.sqrt(1.0 - decay * decay) * self.rng.standard_normal(3)
+        self._last_time = time
+
+    def _status(self, time: float, antenna: np.ndarray, blocked: float) -> FixStatus:
+        config = self.config
+        in_outage = any(start <= time < stop for start, stop in config.outages)
+        if in_outage or blocked > config.no_fix_blocked_share:
+            self._clear_since = math.inf
+            return FixStatus.NO_FIX
+        if config.corrections == "none":
+            return FixStatus.SPS
+        in_range = math.dist(antenna, self._base) <= config.base_range_m
+        if config.corrections == "dgps" or not in_range:
+            self._clear_since = math.inf
+            return FixStatus.DGPS
+        if blocked > config.max_blocked_share:
+            self._clear_since = math.inf
+            return FixStatus.RTK_FLOAT
+        if self._clear_since > time:
+            self._clear_since = time
+        if time - self._clear_since >= config.reacquire_s:
+            return FixStatus.RTK_FIXED
+        return FixStatus.RTK_FLOAT
+
+    def _sigma(self, status: FixStatus, antenna: np.ndarray) -> np.ndarray:
+        """Per-axis error standard deviations (east, north, up), m, of a fix mode."""
+        config = self.config
+        horizontal = {
+            FixStatus.SPS: config.sps_rms_m,
+            FixStatus.DGPS: config.dgps_rms_m,
+            FixStatus.RTK_FLOAT: config.rtk_float_rms_m,
+            FixStatus.RTK_FIXED: config.rtk_fixed_rms_m
+            + 1e-6 * config.rtk_ppm * float(math.dist(antenna, self._base)),
+        }[status]
+        per_axis = horizontal / math.sqrt(2.0)
+        return np.array([per_axis, per_axis, horizontal * config.vertical_factor])
+
+
+def _sky_directions(mask: float, elevations: int, azimuths: int) -> np.ndarray:
+    """Unit rays (elevations x azimuths, 3), world ENU: rings from the mask up, staggered."""
+    directions = []
+    for ring in range(elevations):
+        elevation = mask + (0.5 * math.pi - mask) * ring / elevations
+        offset = 0.5 * (ring % 2)
+        for step in range(azimuths):
+            azimuth = 2.0 * math.pi * (step + offset) / azimuths
+            directions.append(
+                (
+                    math.cos(elevation) * math.cos(azimuth),
+                    math.cos(elevation) * math.sin(azimuth),
+                    math.sin(elevation),
+                )
+            )
+    return np.asarray(directions)

@@ -1,0 +1,344 @@
+"""Ouster OS1-128 LiDAR by ray casting: one sweep per sample, with labels and motion distortion.
+
+Frames: the sensor frame is the `lidar` site (x forward, z up). Column 0 fires along +x and the
+head spins clockwise seen from above, as the OS1 does: column j points at azimuth -2*pi*j/W.
+Ring 0 is the highest beam. A sample at time `stamp` returns the sweep that fired over
+[stamp - T, stamp), T = 1 / rate_hz; column j fired at stamp - T + j*T/W, stored per point as
+`t` = j*T/W (seconds from the start of the sweep).
+
+Motion distortion: each column is cast from the sensor pose at its own firing time, obtained by
+extrapolating the pose at `stamp` backwards with the site's current twist (constant over one
+sweep). Points are expressed in the sensor frame *at their firing time*, as a real spinning LiDAR
+reports them, so a cloud moved to the world frame with the single pose at `stamp` shows the
+smear of a moving robot. `motion_distortion: false` casts every column from the pose at `stamp`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy import special
+
+from husky_sim.config import constrained
+from husky_sim.errors import InputError
+from husky_sim.sensors.raycast import Raycaster
+from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
+
+POINT_DTYPE = np.dtype(
+    [
+        ("x", np.float32),  # m, sensor frame at the point's firing time
+        ("y", np.float32),
+        ("z", np.float32),
+        ("range", np.float32),  # m, measured (noisy, quantised)
+        ("ring", np.uint16),  # beam index, 0 = highest
+        ("column", np.uint16),  # firing column, 0 .. columns - 1
+        ("t", np.float32),  # s from the start of the sweep
+        ("intensity", np.float32),  # 0..1, reflectivity of the class times cos(incidence)
+        ("label", np.int16),  # semantic class id of the geom hit (semantics.CLASS_NAMES)
+        ("traversable", np.bool_),  # ground truth: traversable geom and slope below the limit
+        ("geom", np.int32),  # MuJoCo geom id hit
+    ]
+)
+
+_TRIPLET = np.dtype((np.void, 12))  # three float32, moved as one item
+
+# Near-infrared reflectivity per class (0..1), a rough stand-in for the OS1 reflectivity channel.
+_REFLECTIVITY: dict[str, float] = {
+    "unknown": 0.3,
+    "ground": 0.25,
+    "road": 0.15,
+    "grass": 0.45,
+    "wall": 0.6,
+    "building": 0.5,
+    "tree": 0.4,
+    "car": 0.7,
+    "rock": 0.3,
+    "box": 0.5,
+    "robot": 0.5,
+}
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """YAML section `lidar`. Angles are degrees in YAML, radians here."""
+
+    enabled: bool = constrained(True)
+    rate_hz: float = constrained(10.0, positive=True)  # 10 or 20 (OS1 modes)
+    latency_s: float = constrained(0.0, nonnegative=True)
+    site: str = constrained("lidar")
+    columns: int = constrained(1024, positive=True)  # 512, 1024 or 2048
+    beams: int = constrained(128, min=1, max=512)
+    vertical_fov: tuple[float, float] = constrained(
+        (math.radians(-22.5), math.radians(22.5)), unit="deg", min=-90.0, max=90.0
+    )
+    # Explicit beam altitude table (one per beam, any order); empty: uniform over vertical_fov.
+    beam_altitudes: tuple[float, ...] = constrained((), unit="deg", min=-90.0, max=90.0)
+    min_range_m: float = constrained(0.8, nonnegative=True)
+    max_range_m: float = constrained(120.0, positive=True)
+    range_noise_m: float = constrained(0.015, nonnegative=True)  # 1 sigma
+    range_resolution_m: float = constrained(0.012, nonnegative=True)  # 0: no quantisation
+    max_slope: float = constrained(math.radians(20.0), unit="deg", min=0.0, max=90.0)
+    motion_distortion: bool = constrained(True)
+    backend: str = constrained("open3d", choices=("open3d", "mujoco"))
+
+    def __post_init__(self) -> None:
+        if self.rate_hz not in (10.0, 20.0):
+            raise InputError(f"rate_hz: expected 10 or 20 (OS1 modes), got {self.rate_hz:g}")
+        if self.columns not in (512, 1024, 2048):
+            raise InputError(f"columns: expected 512, 1024 or 2048, got {self.columns}")
+        if self.vertical_fov[0] >= self.vertical_fov[1]:
+            low, high = (math.degrees(angle) for angle in self.vertical_fov)
+            raise InputError(f"vertical_fov: expected [lower, upper], got [{low:g}, {high:g}]")
+        if self.beam_altitudes and len(self.beam_altitudes) != self.beams:
+            raise InputError(
+                f"beam_altitudes: expected {self.beams} angles (beams), "
+                f"got {len(self.beam_altitudes)}"
+            )
+        if self.max_range_m <= self.min_range_m:
+            raise InputError(
+                f"max_range_m: expected more than min_range_m ({self.min_range_m:g}), "
+                f"got {self.max_range_m:g}"
+            )
+
+    def altitudes(self) -> np.ndarray:
+        """Beam altitude angles (rad), ring 0 first (highest)."""
+        if self.beam_altitudes:
+            return np.sort(np.asarray(self.beam_altitudes, dtype=np.float64))[::-1].copy()
+        return np.linspace(self.vertical_fov[1], self.vertical_fov[0], self.beams)
+
+
+@dataclass(frozen=True)
+class PointCloud:
+    """One sweep (like sensor_msgs/PointCloud2 from the Ouster driver), valid returns only.
+
+    points: structured array of POINT_DTYPE. sensor_position (3,) m and sensor_rotation (3, 3)
+    (world-from-sensor) are the pose of the `lidar` site at `stamp` (s, end of the sweep).
+    """
+
+    stamp: float
+    points: np.ndarray
+    sensor_position: np.ndarray
+    sensor_rotation: np.ndarray
+    beams: int
+    columns: int
+    sweep_period_s: float
+    frame_id: str = "lidar"
+
+    def xyz(self) -> np.ndarray:
+        """Point coordinates (N, 3) float64, sensor frame."""
+        return np.stack((self.points["x"], self.points["y"], self.points["z"]), axis=1).astype(
+            np.float64
+        )
+
+    def sensor_quaternion(self) -> np.ndarray:
+        """Sensor orientation at `stamp` as a (w, x, y, z) unit quaternion, world frame."""
+        quaternion = np.zeros(4)
+        mujoco.mju_mat2Quat(quaternion, np.ascontiguousarray(self.sensor_rotation).ravel())
+        return quaternion
+
+
+def to_world(cloud: PointCloud) -> np.ndarray:
+    """Points (N, 3) in the world frame through the single sensor pose at the cloud's stamp.
+
+    With motion distortion on, a moving robot's cloud keeps its smear, as with a real OS1.
+    """
+    return cloud.xyz() @ cloud.sensor_rotation.T + cloud.sensor_position
+
+
+class Lidar:
+    """Ray-cast OS1 at the `lidar` site; `sample(data)` returns the sweep ending at data.time.
+
+    Rays are laid out ring-major (index = ring * columns + column): the directions of a sweep
+    come out of two outer products, without per-ray 3x3 products. Range noise is drawn for
+    every ray, hit or not, so both backends put the same noise on the same ray.
+    """
+
+    def __init__(
+        self,
+        config: LidarConfig,
+        model: mujoco.MjModel,
+        semantics: GeomSemantics,
+        rng: np.random.Generator,
+        raycaster: Raycaster,
+    ) -> None:
+        self.config = config
+        self.model = model
+        self.semantics = semantics
+        self.rng = rng
+        self.raycaster = raycaster
+        self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, config.site)
+        if self.site_id < 0:
+            raise InputError(f"lidar.site: no site named {config.site!r} in the model")
+        self.period_s = 1.0 / config.rate_hz
+        columns, beams = config.columns, config.beams
+        self.altitudes = config.altitudes()  # (beams,) rad, ring 0 highest
+        self.azimuths = -2.0 * np.pi * np.arange(columns) / columns  # (columns,) rad
+        self._cos_altitude = np.cos(self.altitudes).astype(np.float32)
+        self._sin_altitude = np.sin(self.altitudes).astype(np.float32)
+        self._column_axes = np.stack((np.cos(self.azimuths), np.sin(self.azimuths)), axis=1)
+        # Sensor-frame unit direction of every ray, (3, beams * columns), ring-major.
+        self.local_directions = np.stack(
+            (
+                np.outer(self._cos_altitude, np.cos(self.azimuths)).ravel(),
+                np.outer(self._cos_altitude, np.sin(self.azimuths)).ravel(),
+                np.repeat(self._sin_altitude, columns),
+            )
+        ).astype(np.float32)
+        self.column_offsets_s = (np.arange(columns) * self.period_s / columns).astype(np.float32)
+        self._column_shift = columns.bit_length() - 1  # columns is a power of two
+        self.reflectivity = np.array([_REFLECTIVITY[name] for name in CLASS_NAMES], np.float32)
+        self._min_slope_cosine = np.float32(math.cos(config.max_slope))
+        # Inverse-CDF table: a 16-bit uniform draw picks a standard normal quantile (to 4.3
+        # sigma), twice as fast as Generator.standard_normal and far finer than the 1.2 cm
+        # range resolution.
+        quantiles = special.ndtri((np.arange(65536) + 0.5) / 65536) * config.range_noise_m
+        self._noise_table = quantiles.astype(np.float32)
+        self._rays = np.empty((columns * beams, 6), dtype=np.float32)
+        self._ray_items = self._rays.view(_TRIPLET)  # (N, 2): origin, direction
+        self._directions = np.empty((beams, 3 * columns), dtype=np.float32)
+        self._velocity = np.zeros(6)
+
+    def sample(self, data: mujoco.MjData) -> PointCloud:
+        """Cast one sweep at data.time (kinematics of `data` must be current)."""
+        config = self.config
+        position = data.site_xpos[self.site_id].copy()
+        rotation = data.site_xmat[self.site_id].reshape(3, 3).copy()
+        sweep = self._sweep_axes(data, position, rotation)
+        draws = None
+        if config.range_noise_m > 0.0:
+            draws = np.frombuffer(self.rng.bytes(2 * self._rays.shape[0]), dtype=np.uint16)
+        self._fill_rays(sweep)
+        if config.backend == "mujoco":
+            distance, geometry, normal = self._cast_exact(data)
+        else:
+            distance, geometry, normal = self.raycaster.cast_rays_raw(self._rays)
+        points = self._measure(distance, geometry, normal, draws)
+        return PointCloud(
+            stamp=float(data.time),
+            points=points,
+            sensor_position=position,
+            sensor_rotation=rotation,
+            beams=config.beams,
+            columns=config.columns,
+            sweep_period_s=self.period_s,
+        )
+
+    def _sweep_axes(
+        self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per column (or one for a still sensor): origin items, horizontal axis, up axis."""
+        twist = self._velocity
+        twist[:] = 0.0
+        if self.config.motion_distortion:
+            mujoco.mj_objectVelocity(
+                self.model, data, mujoco.mjtObj.mjOBJ_SITE, self.site_id, twist, 0
+            )
+        if np.any(twist):
+            # Constant twist over the sweep: column j fired T - t_j seconds before `stamp`.
+            elapsed = self.column_offsets_s.astype(np.float64) - self.period_s
+            rotations = _rotation_exponential(twist[:3][None, :] * elapsed[:, None]) @ rotation
+            origins = position[None, :] + twist[3:][None, :] * elapsed[:, None]
+        else:
+            rotations, origins = rotation[None], position[None]
+        # World direction of ring b, column j: cos(alt_b) h_j + sin(alt_b) u_j, h_j being the
+        # column's horizontal axis and u_j the sensor's up axis at the column's firing time.
+        horizontal = (
+            rotations[:, :, 0] * self._column_axes[:, :1]
+            + rotations[:, :, 1] * self._column_axes[:, 1:]
+        )
+        up = np.broadcast_to(rotations[:, :, 2], horizontal.shape)
+        origin_items = np.ascontiguousarray(origins, dtype=np.float32).view(_TRIPLET)[:, 0]
+        return (
+            origin_items,
+            horizontal.astype(np.float32).ravel(),
+            up.astype(np.float32).ravel(),
+        )
+
+    def _fill_rays(self, sweep: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        """Write origin and world direction of every ray into self._rays."""
+        origin_items, horizontal, up = sweep
+        if origin_items.size == 1:
+            self._ray_items[:, 0] = origin_items[0]
+        else:
+            columns = self.config.columns
+            self._ray_items.reshape(-1, columns, 2)[:, :, 0] = origin_items[None, :]
+        np.multiply.outer(self._cos_altitude, horizontal, out=self._directions)
+        self._directions += np.multiply.outer(self._sin_altitude, up)
+        self._ray_items[:, 1] = self._directions.reshape(-1, 3).view(_TRIPLET)[:, 0]
+
+    def _cast_exact(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """mj_multiRay on column-major rays (one origin per column), back in ring-major order."""
+        beams, columns = self.config.beams, self.config.columns
+        by_column = self._rays.reshape(beams, columns, 6).transpose(1, 0, 2).reshape(-1, 6)
+        hits = self.raycaster.cast_exact(data, by_column[:, :3], by_column[:, 3:])
+        order = np.arange(beams * columns).reshape(beams, columns).T.ravel()
+        distance = np.empty_like(hits.distance)
+        distance[order] = hits.distance
+        geometry = np.empty(hits.geom_id.shape, dtype=np.uint32)
+        geometry[order] = self.raycaster.geometry_of_geom[hits.geom_id]
+        normal = np.empty_like(hits.normal)
+        normal[order] = hits.normal
+        return distance, geometry, normal
+
+    def _measure(
+        self,
+        distance: np.ndarray,
+        geometry: np.ndarray,
+        normal: np.ndarray,
+        draws: np.ndarray | None,
+    ) -> np.ndarray:
+        """Points of the sweep from the raw hits of its rays."""
+        config = self.config
+        index = np.flatnonzero(distance <= config.max_range_m + 5.0 * config.range_noise_m)
+        measured = distance[index]
+        if draws is not None:
+            measured = measured + self._noise_table[draws[index]]
+        if config.range_resolution_m > 0.0:
+            step = np.float32(config.range_resolution_m)
+            measured = np.round(measured / step) * step
+        keep = (measured >= config.min_range_m) & (measured <= config.max_range_m)
+        index, measured = index[keep], measured[keep]
+        geom_id = self.raycaster.geom_of_geometry[geometry[index]]
+        rays = self._rays
+        # cos(incidence) = -n.d with the normal turned toward the sensor; the turned normal's up
+        # component is the cosine of the surface slope in the world frame.
+        along = (
+            normal[:, 0][index] * rays[:, 3][index]
+            + normal[:, 1][index] * rays[:, 4][index]
+            + normal[:, 2][index] * rays[:, 5][index]
+        )
+        normal_up = normal[:, 2][index]
+        up = np.where(along <= 0.0, normal_up, -normal_up)
+        label = self.semantics.class_id[geom_id]
+        column = index & (config.columns - 1)
+        local = self.local_directions
+        points = np.empty(index.size, dtype=POINT_DTYPE)
+        points["x"] = measured * local[0][index]
+        points["y"] = measured * local[1][index]
+        points["z"] = measured * local[2][index]
+        points["range"] = measured
+        points["ring"] = index >> self._column_shift
+        points["column"] = column
+        points["t"] = self.column_offsets_s[column]
+        points["intensity"] = self.reflectivity[label] * np.abs(along)
+        points["label"] = label
+        points["traversable"] = self.semantics.traversable[geom_id] & (up >= self._min_slope_cosine)
+        points["geom"] = geom_id
+        return points
+
+
+def _rotation_exponential(rotation_vectors: np.ndarray) -> np.ndarray:
+    """Rotation matrices (K, 3, 3) of rotation vectors (K, 3) (rad), by Rodrigues' formula."""
+    angle = np.linalg.norm(rotation_vectors, axis=1)
+    safe = np.where(angle > 1e-12, angle, 1.0)
+    axis = rotation_vectors / safe[:, None]
+    cross = np.zeros((angle.size, 3, 3))
+    cross[:, 0, 1], cross[:, 0, 2] = -axis[:, 2], axis[:, 1]
+    cross[:, 1, 0], cross[:, 1, 2] = axis[:, 2], -axis[:, 0]
+    cross[:, 2, 0], cross[:, 2, 1] = -axis[:, 1], axis[:, 0]
+    sine = np.sin(angle)[:, None, None]
+    versine = (1.0 - np.cos(angle))[:, None, None]
+    return np.eye(3)[None] + sine * cross + versine * (cross @ cross)

@@ -1,0 +1,389 @@
+"""Ray casting against a compiled world: an Open3D (Embree) scene, with MuJoCo as the exact check.
+
+`Raycaster.from_model` tessellates every geom the robot does not own (planes, heightfields,
+boxes, cylinders, capsules, spheres, ellipsoids and meshes) into one Open3D `RaycastingScene`,
+once per world, at the geom poses of the given `MjData`. Curved primitives are tessellated so
+that the surface lies within `tolerance_m` of MuJoCo's exact primitive (a few millimetres by
+default, well inside the 2 cm the LiDAR needs). `cast` answers a batch of rays in one Embree
+call; `cast_exact` answers the same rays with `mujoco.mj_multiRay` on live geom poses (slow on
+heightfields, kept as the reference). Both skip the same geoms: the robot's (by semantic class)
+and those MuJoCo's own ray caster ignores (fully transparent ones).
+
+The scene is static: geoms of moving non-robot bodies stay where they were at construction.
+All positions are metres in the world frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+import open3d as o3d
+
+from husky_sim.sim.semantics import GeomSemantics
+
+_MISS = np.uint32(0xFFFFFFFF)  # Open3D's INVALID_ID
+
+
+class RayHits(NamedTuple):
+    """Nearest hit of each ray.
+
+    distance: float32 (N,), along the ray in units of the direction's length (metres for unit
+        directions); +inf where the ray hits nothing.
+    geom_id: int32 (N,), MuJoCo geom id of the hit, -1 for a miss.
+    normal: float32 (N, 3), unit surface normal at the hit, world frame (sign as the surface
+        defines it, not necessarily facing the ray); zero for a miss.
+    """
+
+    distance: np.ndarray
+    geom_id: np.ndarray
+    normal: np.ndarray
+
+
+class Raycaster:
+    """Nearest-hit ray queries against the world geoms of a compiled model."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        scene: o3d.t.geometry.RaycastingScene,
+        geom_of_geometry: np.ndarray,
+        included: np.ndarray,
+        triangle_count: int,
+        threads: int = 0,
+    ) -> None:
+        self.model = model
+        self.scene = scene
+        self.geom_of_geometry = geom_of_geometry  # int32, Open3D geometry id -> geom id
+        self.included = included  # bool (ngeom,), geoms present in the scene
+        self.triangle_count = triangle_count
+        self.threads = threads
+        # geom id -> Open3D geometry id; the extra last entry (reached by geom -1) is a miss.
+        self.geometry_of_geom = np.full(model.ngeom + 1, _MISS, dtype=np.uint32)
+        self.geometry_of_geom[geom_of_geometry] = np.arange(geom_of_geometry.size)
+        # Open3D geometry id -> geom id; misses (INVALID_ID) are clipped onto the last entry.
+        self._geom_lookup = np.append(geom_of_geometry, -1).astype(np.int32)
+
+    @classmethod
+    def from_model(
+        cls,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        semantics: GeomSemantics,
+        exclude_robot: bool = True,
+        geom_groups: tuple[int, ...] | None = None,
+        tolerance_m: float = 0.003,
+        plane_half_extent_m: float | None = None,
+        threads: int = 0,
+    ) -> Raycaster:
+        """Build the scene from the geoms of `model` at the poses in `data` (after mj_forward).
+
+        geom_groups: only geoms of these MuJoCo groups (all groups when None).
+        tolerance_m: largest gap between a tessellated curved surface and the exact primitive.
+        plane_half_extent_m: half size of the quad standing in for an infinite plane (size 0);
+            default max(1000 m, 2 x the model extent). Finite planes keep their own size.
+        threads: Embree threads per cast (0: all cores).
+        """
+        if semantics.class_id.shape[0] != model.ngeom:
+            raise ValueError(
+                f"semantics covers {semantics.class_id.shape[0]} geoms, model has {model.ngeom}"
+            )
+        included = _included_geoms(model, semantics, exclude_robot, geom_groups)
+        if plane_half_extent_m is None:
+            plane_half_extent_m = max(1000.0, 2.0 * float(model.stat.extent))
+        scene = o3d.t.geometry.RaycastingScene()
+        geom_of_geometry: list[int] = []
+        triangle_count = 0
+        for geom_id in np.flatnonzero(included):
+            vertices, triangles = tessellate_geom(
+                model, int(geom_id), tolerance_m, plane_half_extent_m
+            )
+            if triangles.shape[0] == 0:
+                included[geom_id] = False
+                continue
+            rotation = data.geom_xmat[geom_id].reshape(3, 3)
+            world = vertices @ rotation.T + data.geom_xpos[geom_id]
+            geometry_id = scene.add_triangles(
+                o3d.core.Tensor(world.astype(np.float32)),
+                o3d.core.Tensor(triangles.astype(np.uint32)),
+            )
+            if geometry_id != len(geom_of_geometry):
+                raise RuntimeError("Open3D geometry ids are not consecutive")
+            geom_of_geometry.append(int(geom_id))
+            triangle_count += int(triangles.shape[0])
+        # Open3D builds the BVH on the first query: do it now, not in a race between threads.
+        scene.cast_rays(o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], dtype=np.float32)))
+        return cls(
+            model,
+            scene,
+            np.asarray(geom_of_geometry, dtype=np.int32),
+            included,
+            triangle_count,
+            threads,
+        )
+
+    def cast_rays_raw(
+        self, rays: np.ndarray, threads: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Raw Embree query: rays float32 (N, 6) = origin, direction (world frame), contiguous.
+
+        Returns views of the Open3D result: t_hit float32 (N,) (+inf for a miss), Open3D
+        geometry ids uint32 (N,) (map hits through `geom_of_geometry`) and unit normals float32
+        (N, 3). The fast path the LiDAR uses, with rays it builds in place. threads: Embree
+        threads for this call (default: the raycaster's); safe to call from several threads.
+        """
+        threads = self.threads if threads is None else threads
+        result = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=threads)
+        return (
+            result["t_hit"].numpy(),
+            result["geometry_ids"].numpy(),
+            result["primitive_normals"].numpy(),
+        )
+
+    def geom_ids(self, geometry_ids: np.ndarray) -> np.ndarray:
+        """MuJoCo geom ids (int32, -1 for a miss) of raw Open3D geometry ids."""
+        last = np.uint32(self._geom_lookup.shape[0] - 1)
+        return self._geom_lookup[np.minimum(geometry_ids, last)]
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
+        """Nearest hits of rays origins (N, 3) + t * directions (N, 3), world frame, via Embree."""
+        origins, directions = _check_rays(origins, directions)
+        rays = np.empty((origins.shape[0], 6), dtype=np.float32)
+        rays[:, :3] = origins
+        rays[:, 3:] = directions
+        distance, geometry, normal = self.cast_rays_raw(rays)
+        return RayHits(distance.copy(), self.geom_ids(geometry), normal.copy())
+
+    def cast_exact(
+        self, data: mujoco.MjData, origins: np.ndarray, directions: np.ndarray
+    ) -> RayHits:
+        """The same query through `mujoco.mj_multiRay` on the live geom poses of `data`.
+
+        Rays sharing an origin (consecutive equal rows) go in one mj_multiRay call. A ray that
+        hits a geom outside the scene (the robot) is continued past it with mj_ray.
+        """
+        origins, directions = _check_rays(origins, directions)
+        count = origins.shape[0]
+        origins64 = origins.astype(np.float64)
+        directions64 = np.ascontiguousarray(directions, dtype=np.float64)
+        distance = np.full(count, -1.0)
+        geom_id = np.full(count, -1, dtype=np.int32)
+        normal = np.zeros((count, 3))
+        changes = np.flatnonzero(np.any(origins64[1:] != origins64[:-1], axis=1)) + 1
+        starts = np.concatenate(([0], changes, [count]))
+        for start, stop in zip(starts[:-1], starts[1:], strict=True):
+            mujoco.mj_multiRay(
+                self.model,
+                data,
+                origins64[start],
+                directions64[start:stop].ravel(),
+                None,
+                1,
+                -1,
+                geom_id[start:stop],
+                distance[start:stop],
+                normal[start:stop].reshape(-1),
+                int(stop - start),
+                mujoco.mjMAXVAL,
+            )
+        self._continue_past_excluded(data, origins64, directions64, distance, geom_id, normal)
+        hit = geom_id >= 0
+        distance = np.where(hit, distance, np.inf).astype(np.float32)
+        normal[~hit] = 0.0
+        return RayHits(distance, geom_id, normal.astype(np.float32))
+
+    def _continue_past_excluded(
+        self,
+        data: mujoco.MjData,
+        origins: np.ndarray,
+        directions: np.ndarray,
+        distance: np.ndarray,
+        geom_id: np.ndarray,
+        normal: np.ndarray,
+        max_passes: int = 16,
+    ) -> None:
+        hit_geom = np.zeros(1, dtype=np.int32)
+        hit_normal = np.zeros(3)
+        for ray in np.flatnonzero((geom_id >= 0) & ~self.included[np.maximum(geom_id, 0)]):
+            travelled = 0.0
+            for _ in range(max_passes):
+                if geom_id[ray] < 0 or self.included[geom_id[ray]]:
+                    break
+                # Restart a hair past the excluded surface, ignoring that geom's body.
+                travelled += distance[ray] + 1e-6
+                start = origins[ray] + travelled * directions[ray]
+                body = int(self.model.geom_bodyid[geom_id[ray]])
+                step = mujoco.mj_ray(
+                    self.model, data, start, directions[ray], None, 1, body, hit_geom, hit_normal
+                )
+                geom_id[ray] = hit_geom[0] if step >= 0 else -1
+                distance[ray] = step
+                normal[ray] = hit_normal
+            if geom_id[ray] >= 0:
+                distance[ray] += travelled
+
+
+def _included_geoms(
+    model: mujoco.MjModel,
+    semantics: GeomSemantics,
+    exclude_robot: bool,
+    geom_groups: tuple[int, ...] | None,
+) -> np.ndarray:
+    included = np.ones(model.ngeom, dtype=bool)
+    if exclude_robot:
+        included &= ~semantics.is_robot
+    if geom_groups is not None:
+        included &= np.isin(model.geom_group, geom_groups)
+    # mj_ray ignores fully transparent geoms; the Embree scene does the same so both agree.
+    alpha = model.geom_rgba[:, 3].copy()
+    material = model.geom_matid
+    has_material = material >= 0
+    alpha[has_material] = model.mat_rgba[material[has_material], 3]
+    included &= alpha > 0
+    return included
+
+
+def _check_rays(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    if origins.shape != directions.shape:
+        raise ValueError(f"origins {origins.shape} and directions {directions.shape} differ")
+    if not (np.all(np.isfinite(origins)) and np.all(np.isfinite(directions))):
+        raise ValueError("ray origins and directions must be finite")
+    return origins, directions
+
+
+# --- tessellation: geom-local vertices (V, 3) and triangles (T, 3) of one geom -----------------
+
+
+def tessellate_geom(
+    model: mujoco.MjModel, geom_id: int, tolerance_m: float, plane_half_extent_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle mesh of one geom in its own frame (metres); empty for unsupported types."""
+    kind = int(model.geom_type[geom_id])
+    size = model.geom_size[geom_id]
+    if kind == mujoco.mjtGeom.mjGEOM_PLANE:
+        half_x = size[0] if size[0] > 0 else plane_half_extent_m
+        half_y = size[1] if size[1] > 0 else plane_half_extent_m
+        return _box(np.array([half_x, half_y, 0.0]))[0][:4], np.array([[0, 1, 2], [0, 2, 3]])
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return _box(size)
+    if kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE):
+        sides = _sides(size[0], tolerance_m)
+        half_length = size[1] if kind == mujoco.mjtGeom.mjGEOM_CAPSULE else 0.0
+        radii, heights = _sphere_profile(size[0] * _sphere_scale(sides), half_length, sides)
+        return _lathe(radii, heights, sides)
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        sides = _sides(size[0], tolerance_m)
+        radius = size[0] * 2.0 / (1.0 + math.cos(math.pi / sides))  # chords straddle the circle
+        radii = np.array([0.0, radius, radius, 0.0])
+        heights = np.array([-size[1], -size[1], size[1], size[1]])
+        return _lathe(radii, heights, sides)
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        sides = _sides(float(np.max(size)), tolerance_m)
+        vertices, triangles = _lathe(*_sphere_profile(_sphere_scale(sides), 0.0, sides), sides)
+        return vertices * size, triangles
+    if kind == mujoco.mjtGeom.mjGEOM_HFIELD:
+        return _heightfield(model, int(model.geom_dataid[geom_id]))
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = int(model.geom_dataid[geom_id])
+        first, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        face_first, face_count = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+        vertices = model.mesh_vert[first : first + count].astype(np.float64)
+        return vertices, model.mesh_face[face_first : face_first + face_count].astype(np.int64)
+    return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+
+
+def _sides(radius: float, tolerance_m: float, minimum: int = 12, maximum: int = 512) -> int:
+    """Polygon sides so that a circle of `radius` lies within `tolerance_m` of its chords."""
+    if radius <= tolerance_m:
+        return minimum
+    sides = math.ceil(math.pi / math.acos(1.0 - tolerance_m / radius))
+    return int(min(max(sides, minimum), maximum))
+
+
+def _box(half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    signs = np.array(
+        [[-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1], [-1, -1, -1], [1, -1, -1], [1, 1, -1],
+         [-1, 1, -1]],
+        dtype=np.float64,
+    )  # fmt: skip
+    triangles = np.array(
+        [[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 4, 5], [0, 5, 1], [1, 5, 6], [1, 6, 2],
+         [2, 6, 7], [2, 7, 3], [3, 7, 4], [3, 4, 0]],
+    )  # fmt: skip
+    return signs * np.asarray(half, dtype=np.float64), triangles
+
+
+def _sphere_scale(sides: int) -> float:
+    """Radius factor putting a UV sphere's vertices as far outside as its face centres are in."""
+    return 2.0 - math.cos(math.pi / sides)
+
+
+def _sphere_profile(radius: float, half_length: float, sides: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ring radii and heights of a sphere (half_length 0) or a capsule, south pole to north."""
+    quarter = max(3, math.ceil(sides / 4))
+    latitude = np.linspace(-math.pi / 2, 0.0, quarter + 1)
+    south = (radius * np.cos(latitude), radius * np.sin(latitude) - half_length)
+    north = (radius * np.cos(-latitude[::-1]), radius * np.sin(-latitude[::-1]) + half_length)
+    if half_length == 0.0:  # one equator ring
+        north = (north[0][1:], north[1][1:])
+    return np.concatenate((south[0], north[0])), np.concatenate((south[1], north[1]))
+
+
+def _lathe(radii: np.ndarray, heights: np.ndarray, sides: int) -> tuple[np.ndarray, np.ndarray]:
+    """Surface of revolution about z of the profile (radii, heights); poles are radius-0 rings."""
+    angle = 2.0 * math.pi * np.arange(sides) / sides
+    vertices = np.stack(
+        (
+            np.outer(radii, np.cos(angle)).ravel(),
+            np.outer(radii, np.sin(angle)).ravel(),
+            np.repeat(heights, sides),
+        ),
+        axis=1,
+    )
+    ring = np.arange(len(radii) - 1)[:, None] * sides
+    step = np.arange(sides)[None, :]
+    a = ring + step
+    b = ring + (step + 1) % sides
+    c, d = a + sides, b + sides
+    triangles = np.concatenate(
+        (np.stack((a, b, d), -1).reshape(-1, 3), np.stack((a, d, c), -1).reshape(-1, 3))
+    )
+    # Triangles with two vertices on a pole have no area: drop them.
+    pole = np.repeat(radii == 0.0, sides)[triangles]
+    return vertices, triangles[pole.sum(axis=1) < 2]
+
+
+def _heightfield(model: mujoco.MjModel, field: int) -> tuple[np.ndarray, np.ndarray]:
+    """Top surface, sides and bottom of a MuJoCo heightfield, split into cells as MuJoCo does."""
+    rows, columns = int(model.hfield_nrow[field]), int(model.hfield_ncol[field])
+    half_x, half_y, top, base = model.hfield_size[field]
+    first = model.hfield_adr[field]
+    elevation = model.hfield_data[first : first + rows * columns].reshape(rows, columns) * top
+    x = np.linspace(-half_x, half_x, columns)
+    y = np.linspace(-half_y, half_y, rows)
+    grid_x, grid_y = np.meshgrid(x, y)
+    surface = np.stack((grid_x.ravel(), grid_y.ravel(), elevation.ravel()), axis=1)
+    index = np.arange(rows * columns).reshape(rows, columns)
+    a, b = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()  # (r, c), (r, c + 1)
+    c, d = index[1:, :-1].ravel(), index[1:, 1:].ravel()  # (r + 1, c), (r + 1, c + 1)
+    triangles = [np.stack((a, d, b), 1), np.stack((a, c, d), 1)]
+    # Walls down to the base, around the border (counter-clockwise), and the bottom.
+    border = np.concatenate((index[0, :-1], index[:-1, -1], index[-1, :0:-1], index[:0:-1, 0]))
+    bottom = surface[border].copy()
+    bottom[:, 2] = -base
+    below = rows * columns + np.arange(border.size)
+    after = np.roll(border, -1)
+    below_after = np.roll(below, -1)
+    triangles += [
+        np.stack((border, after, below_after), 1),
+        np.stack((border, below_after, below), 1),
+    ]
+    corners = below[[0, columns - 1, columns + rows - 2, 2 * columns + rows - 3]]
+    triangles.append(
+        np.array([[corners[0], corners[2], corners[1]], [corners[0], corners[3], corners[2]]])
+    )
+    return np.concatenate((surface, bottom)), np.concatenate(triangles)

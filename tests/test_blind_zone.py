@@ -1,0 +1,89 @@
+"""Blind-zone rings: they fill the gap to the nearest ground return and let the RRT leave."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from husky_sim.planning.blind_zone import (
+    BlindZoneConfig,
+    blind_zone_points,
+    blind_zone_reach,
+    with_blind_zone,
+)
+from husky_sim.planning.rrt import RrtConfig, plan_rrt
+
+ROBOT = np.array([4.0, -2.0])
+
+
+def ring_scan(first_ring=1.7, last_ring=12.0, ring_step=0.35, ground_z=-0.3, gap=None):
+    """Ground returns on rings about ROBOT (every 0.1 m along each ring), none inside
+    `first_ring`; `gap` = (low, high) bearings (rad) of a sector with no returns at all."""
+    points = []
+    for radius in np.arange(first_ring, last_ring, ring_step):
+        angles = np.linspace(0, 2 * math.pi, int(2 * math.pi * radius / 0.1), endpoint=False)
+        if gap is not None:
+            angles = angles[(angles < gap[0]) | (angles > gap[1])]
+        points.append(np.column_stack([radius * np.cos(angles), radius * np.sin(angles)]))
+    xy = ROBOT + np.vstack(points)
+    return np.column_stack([xy, np.full(len(xy), ground_z)])
+
+
+def test_rings_reach_the_nearest_return_and_cover_the_disc():
+    scan = ring_scan()
+    config = BlindZoneConfig()
+    fill = blind_zone_points(scan, ROBOT, config)
+    radius = np.hypot(*(fill[:, :2] - ROBOT).T)
+    assert radius.max() <= 1.7 + 1e-6 and radius.max() >= 1.7 - config.spacing
+    np.testing.assert_allclose(fill[:, 2], -0.3)  # the ground height next to the robot
+    # Every point of the disc out to the first ring has a point within spacing / sqrt(2).
+    rng = np.random.default_rng(0)
+    angle, distance = rng.uniform(0, 2 * math.pi, 5000), 1.7 * np.sqrt(rng.uniform(0, 1, 5000))
+    probes = ROBOT + np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])
+    nearest = cKDTree(np.vstack([fill[:, :2], scan[:, :2]])).query(probes)[0]
+    assert nearest.max() <= config.spacing / math.sqrt(2) + 0.02
+
+
+def test_each_sector_has_its_own_reach_and_empty_sectors_get_max_radius():
+    scan = ring_scan(gap=(0.0, math.pi / 2))  # nothing seen to the north-east
+    config = BlindZoneConfig(max_radius=3.0, sectors=36)
+    reach = blind_zone_reach(scan, ROBOT, config)
+    np.testing.assert_allclose(reach[:9], 3.0)  # sectors 0-8 cover 0-90 deg
+    np.testing.assert_allclose(reach[10:], 1.7, atol=0.01)
+    fill = blind_zone_points(scan, ROBOT, config)
+    bearing = np.arctan2(*(fill[:, :2] - ROBOT)[:, ::-1].T)
+    radius = np.hypot(*(fill[:, :2] - ROBOT).T)
+    north_east = (bearing > 0.1) & (bearing < math.pi / 2 - 0.1)
+    assert radius[north_east].max() == pytest.approx(3.0, abs=config.spacing)
+    assert radius[~north_east & (bearing < -0.1)].max() <= 1.7 + 1e-6
+
+
+def test_no_returns_at_all_fills_to_max_radius_at_height_zero():
+    fill = blind_zone_points(np.zeros((0, 3)), ROBOT, BlindZoneConfig(max_radius=2.0))
+    assert np.hypot(*(fill[:, :2] - ROBOT).T).max() == pytest.approx(2.0, abs=0.3)
+    np.testing.assert_allclose(fill[:, 2], 0.0)
+    assert blind_zone_points(np.zeros((0, 3)), ROBOT, ground_z=1.5)[0, 2] == 1.5
+
+
+def test_with_blind_zone_keeps_the_cloud_and_appends_the_rings():
+    scan = ring_scan()
+    combined = with_blind_zone(scan, ROBOT)
+    np.testing.assert_array_equal(combined[: len(scan)], scan)
+    assert len(combined) > len(scan) and combined.shape[1] == 3
+    assert with_blind_zone(scan[:, :2], ROBOT).shape[1] == 2
+
+
+def test_the_planner_needs_the_rings_to_leave_the_start():
+    scan = ring_scan()
+    goal = ROBOT + [8.0, 1.0]
+    config = RrtConfig(max_nodes=200, max_iterations=600)
+    empty = np.zeros((0, 3))
+    blind = plan_rrt(ROBOT, goal, scan, empty, np.random.default_rng(0), config)
+    assert not blind.goal_reached and blind.nodes_used < 10  # stuck inside the blind zone
+    filled = with_blind_zone(scan, ROBOT)
+    result = plan_rrt(ROBOT, goal, filled, empty, np.random.default_rng(0), config)
+    assert result.goal_reached
+    np.testing.assert_allclose(result.path[-1], goal)
