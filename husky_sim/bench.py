@@ -1,32 +1,125 @@
-"""Performance figures for `husky-sim bench`: medians of several runs, never asserted in tests."""
+"""Performance figures for `husky-sim bench`: medians of several runs, never asserted in tests.
+
+All figures use worlds/obstacle_course.yaml with the Husky driving a curve, so sweep motion
+distortion is on and the scene is the one the navigation stack sees.
+"""
 
 from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from husky_sim.scenario import WORLDS_DIR
+from husky_sim.sensors.lidar import Lidar, LidarConfig
+from husky_sim.sensors.raycast import Raycaster
+from husky_sim.sensors.suite import SensorsConfig, attach_sensors, sensor_rng
 from husky_sim.sim.simulation import Simulation, StartPose
 from husky_sim.sim.world import build_world
 from husky_sim.sim.world_config import load_world
 from husky_sim.types import Twist
 
+DRIVE = Twist(0.5, 0.2)
+START = StartPose(18.0, 0.0, 1.5708)  # on the route, heading along it
 
-def physics_rtf(repeats: int, sim_seconds: float = 20.0) -> tuple[float, int]:
-    """Median real-time factor of the Husky driving a curve in obstacle_course (physics only)."""
-    world = build_world(load_world(WORLDS_DIR / "obstacle_course.yaml"))
-    sim = Simulation(world, start=StartPose(0.0, 0.0, 0.0))
+
+def _simulation() -> Simulation:
+    return Simulation(build_world(load_world(WORLDS_DIR / "obstacle_course.yaml")), start=START)
+
+
+def _rtf(sim: Simulation, repeats: int, sim_seconds: float) -> float:
     factors = []
     for _ in range(repeats):
         sim.reset()
         start = time.perf_counter()
-        for _ in range(int(sim_seconds / sim.config.control_period)):
-            sim.step(Twist(0.5, 0.2))
+        for _ in range(int(round(sim_seconds / sim.config.control_period))):
+            sim.step(DRIVE)
         factors.append(sim.time / (time.perf_counter() - start))
-    return statistics.median(factors), len(world.obstacles)
+    return statistics.median(factors)
 
 
-def run_benchmarks(repeats: int = 5) -> dict[str, float]:
-    """All figures, keyed as DESIGN.md names them."""
+def physics_rtf(repeats: int, sim_seconds: float = 20.0) -> tuple[float, int]:
+    """Median real-time factor of the Husky alone (no sensors); and the obstacle count."""
+    sim = _simulation()
+    return _rtf(sim, repeats, sim_seconds), len(sim.world.obstacles)
+
+
+def sensors_rtf(config: SensorsConfig, repeats: int, sim_seconds: float = 5.0) -> float:
+    """Median real-time factor with the given sensors attached (scheduled at their rates)."""
+    sim = _simulation()
+    attach_sensors(sim, config, seed=0)
+    return _rtf(sim, repeats, sim_seconds)
+
+
+def lidar_scan_ms(columns: int, repeats: int) -> float:
+    """Median wall time (ms) of one full 128-beam scan with labels, noise and sweep motion."""
+    sim = _simulation()
+    for _ in range(5):
+        sim.step(DRIVE)  # moving: the sweep is cast from per-column poses
+    raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
+    lidar = Lidar(
+        LidarConfig(columns=columns), sim.model, sim.semantics, sensor_rng(0, "lidar"), raycaster
+    )
+    lidar.sample(sim.data)  # warm-up
+    times = []
+    for _ in range(max(repeats, 5)):
+        start = time.perf_counter()
+        lidar.sample(sim.data)
+        times.append(time.perf_counter() - start)
+    return 1000.0 * statistics.median(times)
+
+
+def mujoco_lidar_scan_ms(columns: int, repeats: int) -> float | None:
+    """The same rays through the PyPI package mujoco-lidar's CPU backend (None if absent).
+
+    Install it with `pip install -e '.[bench]'`; it casts through mujoco.mj_multiRay, without
+    labels, noise or sweep motion, so the comparison favours it.
+    """
+    try:
+        from mujoco_lidar import MjLidarWrapper
+    except ImportError:
+        return None
+    sim = _simulation()
+    robot_body = sim.model.body("base").id
+    wrapper = MjLidarWrapper(
+        sim.model,
+        site_name="lidar",
+        backend="cpu",
+        cutoff_dist=120.0,
+        args={"bodyexclude": robot_body},
+    )
+    altitudes = LidarConfig(columns=columns).altitudes()
+    azimuths = -2.0 * np.pi * np.arange(columns) / columns
+    phi = np.repeat(altitudes, columns)
+    theta = np.tile(azimuths, altitudes.size)
+    times = []
+    for _ in range(max(1, min(repeats, 3))):  # ~1-3 s per scan: keep the bench short
+        start = time.perf_counter()
+        wrapper.trace_rays(sim.data, theta, phi)
+        times.append(time.perf_counter() - start)
+    return 1000.0 * statistics.median(times)
+
+
+def run_benchmarks(repeats: int = 5) -> dict[str, float | int | None]:
+    """All figures, keyed as DESIGN.md and the issues name them."""
+    figures: dict[str, float | int | None] = {}
     rtf, obstacles = physics_rtf(repeats)
-    return {"physics_rtf": round(rtf, 1), "obstacles": obstacles, "repeats": repeats}
+    figures["physics_rtf"] = round(rtf, 1)
+    figures["obstacles"] = obstacles
+    for columns in (512, 1024, 2048):
+        figures[f"lidar_scan_ms_{columns}"] = round(lidar_scan_ms(columns, repeats), 2)
+    figures["lidar_scan_ms"] = figures["lidar_scan_ms_1024"]
+    reference = mujoco_lidar_scan_ms(1024, repeats)
+    figures["mujoco_lidar_scan_ms"] = None if reference is None else round(reference, 1)
+    figures["lidar_vs_mujoco_lidar_ratio"] = (
+        None if reference is None else round(reference / figures["lidar_scan_ms_1024"], 1)
+    )
+    no_lidar = SensorsConfig(lidar=replace(LidarConfig(), enabled=False))
+    gnss_imu = sensors_rtf(no_lidar, repeats)
+    figures["gnss_imu_rtf"] = round(gnss_imu, 1)
+    figures["gnss_imu_overhead"] = round(rtf / gnss_imu, 3)  # physics-only time / with GNSS+IMU
+    figures["full_sensor_rtf"] = round(sensors_rtf(SensorsConfig(), repeats), 2)
+    figures["repeats"] = repeats
+    return figures

@@ -83,11 +83,12 @@ def timed_scans(
     """Scan times (ms); with `quiet`, only batches in which no other process used a CPU tick.
 
     The machine is shared with other jobs: their load doubles the time of a 2-thread Embree
-    cast. Returns the times and how many batches were thrown away (at most 200).
+    cast. Returns the times and how many batches were thrown away (200: gave up waiting, the
+    times are contended ones).
     """
     times: list[float] = []
     rejected = 0
-    while len(times) < runs and rejected < 200:
+    while len(times) < runs:
         machine_before, own_before = _busy_jiffies()
         batch_times = []
         for _ in range(batch):
@@ -96,7 +97,7 @@ def timed_scans(
             batch_times.append(1e3 * (time.perf_counter() - start))
         machine_after, own_after = _busy_jiffies()
         others = (machine_after - machine_before) - (own_after - own_before)
-        if quiet and others > 0:
+        if quiet and others > 0 and rejected < 200:  # past 200: keep contended times
             rejected += 1
             time.sleep(0.05)
             continue

@@ -1,6 +1,6 @@
 """Benchmark of the RRT local planner on synthetic LiDAR scans of an obstacle course.
 
-Usage: .venv/bin/python scripts/bench_rrt.py [--repeats N] [--json]
+Usage: .venv/bin/python scripts/bench_rrt.py [--repeats N] [--runs N] [--json]
 
 The scan is an analytic OS1-128-like ray cast (128 rings over +-22.5 deg, 0.7 m above flat
 ground, 2 cm range noise) through vertical prisms (a wall, a car, trees, a box, a building, a
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from husky_sim.planning.blind_zone import with_blind_zone
-from husky_sim.planning.rrt import RrtConfig, plan_rrt
+from husky_sim.planning.rrt import RrtConfig, RrtResult, plan_rrt
 from husky_sim.planning.smoothing import smooth_path
 
 ROBOT_POSE = (35.0, -12.0, 0.6)  # world x, y (m), heading (rad)
@@ -184,61 +184,80 @@ def _median_ms(values: list[float]) -> float:
     return round(1e3 * statistics.median(values), 2)
 
 
-def bench_rrt(repeats: int = 10) -> dict:
-    """Plan timings over `repeats` seeds (scene jitter and planner seed), medians in ms.
+def _plans(
+    robot: np.ndarray,
+    goal: np.ndarray,
+    clouds: tuple[np.ndarray, np.ndarray],
+    seed: int,
+    config: RrtConfig,
+    runs: int,
+) -> tuple[list[float], RrtResult]:
+    """Wall times (s) of `runs` identical plans (same seed: same tree), and the last result."""
+    results = [
+        plan_rrt(robot, goal, *clouds, np.random.default_rng(seed), config) for _ in range(runs)
+    ]
+    return [result.time_s for result in results], results[-1]
 
-    Keys: rrt_plan_ms (accumulated scans, goal reachable behind the wall's end: the headline),
+
+def bench_rrt(repeats: int = 10, runs: int = 3) -> dict:
+    """Plan timings over `repeats` seeds (scene jitter and planner seed), each plan timed `runs`
+    times; medians in ms.
+
+    Keys: rrt_plan_ms (accumulated scans, the goal reachable through the gap: the headline),
     rrt_goal_reached (fraction), rrt_nodes (median), rrt_connect_plan_ms (same scene,
     RRT-Connect), rrt_smooth_ms, rrt_blind_zone_ms, rrt_plan_detour_ms / rrt_detour_nodes /
     rrt_detour_goal_reached (dense ground, the tree grows around a 6.5 m wall),
     rrt_plan_single_scan_ms (one scan: the goal is beyond reach, the tree uses all max_nodes),
     rrt_single_scan_goal_reached, and the cloud sizes of the first scene."""
     config, connect = RrtConfig(), RrtConfig(mode="connect")
-    plan, connect_plan, smooth, blind, single = [], [], [], [], []
-    reached, single_reached, nodes, sizes = [], [], [], {}
-    detour, detour_nodes, detour_reached = [], [], []
+    times: dict[str, list[float]] = {
+        key: [] for key in ("plan", "connect", "smooth", "blind", "detour", "single")
+    }
+    outcomes: dict[str, list[float]] = {
+        key: [] for key in ("reached", "nodes", "detour_reached", "detour_nodes", "single")
+    }
+    sizes: dict[str, int] = {}
     for seed in range(repeats):
         traversable, obstacles, robot, goal = scene(seed, accumulated=True)
         began = time.perf_counter()
         traversable = with_blind_zone(traversable, robot)
-        blind.append(time.perf_counter() - began)
+        times["blind"].append(time.perf_counter() - began)
         sizes = sizes or {
             "rrt_traversable_points": len(traversable),
             "rrt_obstacle_points": len(obstacles),
         }
-        result = plan_rrt(robot, goal, traversable, obstacles, np.random.default_rng(seed), config)
-        plan.append(result.time_s)
-        reached.append(result.goal_reached)
-        nodes.append(result.nodes_used)
+        clouds = (traversable, obstacles)
+        spent, result = _plans(robot, goal, clouds, seed, config, runs)
+        times["plan"] += spent
+        outcomes["reached"].append(result.goal_reached)
+        outcomes["nodes"].append(result.nodes_used)
         began = time.perf_counter()
         smooth_path(result.path, result.cloud_map)
-        smooth.append(time.perf_counter() - began)
-        rng = np.random.default_rng(seed)
-        connect_plan.append(plan_rrt(robot, goal, traversable, obstacles, rng, connect).time_s)
-        ground, wall = dense_field(np.random.default_rng(seed))
-        rng = np.random.default_rng(seed)
-        result = plan_rrt(robot, goal, ground, wall, rng, config)
-        detour.append(result.time_s)
-        detour_nodes.append(result.nodes_used)
-        detour_reached.append(result.goal_reached)
+        times["smooth"].append(time.perf_counter() - began)
+        times["connect"] += _plans(robot, goal, clouds, seed, connect, runs)[0]
+        spent, result = _plans(
+            robot, goal, dense_field(np.random.default_rng(seed)), seed, config, runs
+        )
+        times["detour"] += spent
+        outcomes["detour_reached"].append(result.goal_reached)
+        outcomes["detour_nodes"].append(result.nodes_used)
         traversable, obstacles, robot, goal = scene(seed, accumulated=False)
-        traversable = with_blind_zone(traversable, robot)
-        rng = np.random.default_rng(seed)
-        result = plan_rrt(robot, goal, traversable, obstacles, rng, config)
-        single.append(result.time_s)
-        single_reached.append(result.goal_reached)
+        clouds = (with_blind_zone(traversable, robot), obstacles)
+        spent, result = _plans(robot, goal, clouds, seed, config, runs)
+        times["single"] += spent
+        outcomes["single"].append(result.goal_reached)
     return {
-        "rrt_plan_ms": _median_ms(plan),
-        "rrt_goal_reached": float(np.mean(reached)),
-        "rrt_nodes": float(statistics.median(nodes)),
-        "rrt_connect_plan_ms": _median_ms(connect_plan),
-        "rrt_smooth_ms": _median_ms(smooth),
-        "rrt_blind_zone_ms": _median_ms(blind),
-        "rrt_plan_detour_ms": _median_ms(detour),
-        "rrt_detour_nodes": float(statistics.median(detour_nodes)),
-        "rrt_detour_goal_reached": float(np.mean(detour_reached)),
-        "rrt_plan_single_scan_ms": _median_ms(single),
-        "rrt_single_scan_goal_reached": float(np.mean(single_reached)),
+        "rrt_plan_ms": _median_ms(times["plan"]),
+        "rrt_goal_reached": float(np.mean(outcomes["reached"])),
+        "rrt_nodes": float(statistics.median(outcomes["nodes"])),
+        "rrt_connect_plan_ms": _median_ms(times["connect"]),
+        "rrt_smooth_ms": _median_ms(times["smooth"]),
+        "rrt_blind_zone_ms": _median_ms(times["blind"]),
+        "rrt_plan_detour_ms": _median_ms(times["detour"]),
+        "rrt_detour_nodes": float(statistics.median(outcomes["detour_nodes"])),
+        "rrt_detour_goal_reached": float(np.mean(outcomes["detour_reached"])),
+        "rrt_plan_single_scan_ms": _median_ms(times["single"]),
+        "rrt_single_scan_goal_reached": float(np.mean(outcomes["single"])),
         **sizes,
     }
 
@@ -246,9 +265,10 @@ def bench_rrt(repeats: int = 10) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10, help="seeds to run (default 10)")
+    parser.add_argument("--runs", type=int, default=3, help="timed runs per plan (default 3)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     arguments = parser.parse_args()
-    figures = bench_rrt(arguments.repeats)
+    figures = bench_rrt(arguments.repeats, arguments.runs)
     if arguments.json:
         print(json.dumps(figures))
         return

@@ -32,7 +32,8 @@ ROOM_XML = f"""
     <body name="robot" pos="0 0 0.3">
       <freejoint/>
       <geom name="chassis" type="box" size="0.5 0.35 0.2" mass="50"/>
-      <geom name="mast" type="cylinder" size="0.04 0.25" pos="0 0 0.45" mass="1"/>
+      <geom name="mast" type="cylinder" size="0.04 0.225" pos="0 0 0.425" mass="1"/>
+      <geom name="housing" type="cylinder" size="0.045 0.035" pos="0 0 {SENSOR_HEIGHT - 0.3}"/>
       <site name="lidar" pos="0 0 {SENSOR_HEIGHT - 0.3}"/>
       <site name="imu" pos="0 0 0"/>
       <site name="gnss_antenna" pos="-0.3 0 0.5"/>
@@ -46,6 +47,7 @@ FAST = LidarConfig(columns=512)
 def room_semantics(model: mujoco.MjModel) -> GeomSemantics:
     names = [model.geom(index).name for index in range(model.ngeom)]
     classes = {"floor": "ground", "pole": "tree", "chassis": "robot", "mast": "robot"}
+    classes |= {"housing": "robot"}
     classes |= {"slope_gentle": "ground", "slope_steep": "ground"}
     class_id = np.array([CLASS_IDS[classes.get(name, "wall")] for name in names], dtype=np.int16)
     ground = np.isin(class_id, [CLASS_IDS["ground"]])
@@ -127,11 +129,40 @@ def test_no_returns_from_the_robot(room):
     model = room[0]
     cloud = scan(room)
     assert not np.any(cloud.points["label"] == CLASS_IDS["robot"])
-    robot_geoms = [model.geom("chassis").id, model.geom("mast").id]
+    robot_geoms = [model.geom(name).id for name in ("chassis", "mast", "housing")]
     assert not np.any(np.isin(cloud.points["geom"], robot_geoms))
     world = to_world(cloud)
     inside = (np.abs(world[:, 0]) < 0.5) & (np.abs(world[:, 1]) < 0.35) & (world[:, 2] > 0.1)
     assert not np.any(inside)
+
+
+def test_the_robot_body_blocks_its_own_blind_zone(room):
+    """A 2 m wide plate 0.29 m under the sensor hides the floor out to 1 m / tan(16.2 deg)."""
+    xml = ROOM_XML.replace(
+        '<geom name="mast"',
+        '<geom name="plate" type="box" size="1 1 0.01" pos="0 0 0.4"/><geom name="mast"',
+    )
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    names = [model.geom(index).name for index in range(model.ngeom)]
+    class_id = room_semantics(model).class_id.copy()
+    class_id[names.index("plate")] = CLASS_IDS["robot"]
+    semantics = GeomSemantics(class_id, class_id == CLASS_IDS["ground"])
+    raycaster = Raycaster.from_model(model, data, semantics)
+    lidar = Lidar(FAST, model, semantics, np.random.default_rng(0), raycaster)
+    # The housing around the sensor does not count; the plate does.
+    edge = math.degrees(math.atan2(0.29, 1.0))  # to the near edge of the plate top
+    blocked_rings = np.flatnonzero(lidar.self_occluded.reshape(128, 512).all(axis=1))
+    assert blocked_rings.size > 10
+    assert np.all(np.degrees(lidar.altitudes[blocked_rings]) < -edge + 0.5)
+    assert not np.any(lidar.self_occluded.reshape(128, 512)[lidar.altitudes > 0])
+    cloud = lidar.sample(data)
+    world = to_world(cloud)
+    floor = cloud.points["geom"] == model.geom("floor").id
+    nearest = np.hypot(world[floor, 0], world[floor, 1]).min()
+    assert nearest > SENSOR_HEIGHT / math.tan(math.radians(edge)) - 0.05
+    assert not np.any(np.isin(cloud.points["geom"], np.flatnonzero(semantics.is_robot)))
 
 
 def test_labels_and_traversability_match_the_geoms(room):
@@ -162,6 +193,23 @@ def test_world_conversion_puts_the_wall_where_it_is(room):
     wall = to_world(cloud)[cloud.points["geom"] == room[0].geom("wall_front").id]
     assert np.median(wall[:, 0]) == pytest.approx(WALL_X, abs=0.005)
     assert np.allclose(cloud.sensor_position, [0, 0, SENSOR_HEIGHT])
+
+
+def test_world_conversion_follows_the_sensor_orientation(room):
+    model, _, semantics, raycaster = room
+    data = mujoco.MjData(model)
+    yaw = math.radians(60.0)
+    data.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    mujoco.mj_forward(model, data)
+    cloud = scan((model, data, semantics, raycaster))
+    wall = cloud.points["geom"] == model.geom("wall_front").id
+    assert np.median(to_world(cloud)[wall, 0]) == pytest.approx(WALL_X, abs=0.005)
+    # In the sensor frame the wall now lies 60 degrees to the right of the x axis.
+    facing = cloud.points[wall & (np.abs(cloud.points["z"]) < 0.2)]
+    azimuth = np.degrees(np.arctan2(facing["y"], facing["x"]))
+    assert np.median(azimuth) == pytest.approx(-60.0, abs=2.0)
+    quaternion = cloud.sensor_quaternion()
+    assert quaternion == pytest.approx([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
 def test_deterministic_for_a_seed(room):

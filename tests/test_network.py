@@ -81,6 +81,10 @@ def test_classify_is_deterministic_and_handles_empty_and_structured_clouds() -> 
     points, _ = yard(np.random.default_rng(1))
     assert np.array_equal(network.classify(points), network.classify(points))
     assert network.classify(np.zeros((0, 3), dtype=np.float32)).shape == (0,)
+    assert network.classify(np.array([[1.0, 2.0, -0.7]])).shape == (1,)  # one voxel, 5 levels
+    empty = network.voxelize(np.zeros((0, 3), dtype=np.float32))
+    with torch.no_grad():
+        assert network.point_logits([empty, network.voxelize(points)]).shape == (len(points),)
     structured = np.zeros(points.shape[0], dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
     structured["x"], structured["y"], structured["z"] = points.T
     assert np.array_equal(network.classify(structured), network.classify(points))
@@ -106,7 +110,7 @@ def test_batch_equals_separate_clouds() -> None:
 
 
 def test_checkpoint_round_trip(tmp_path) -> None:
-    config = dataclasses.replace(SMALL, input_features="occupancy_height")
+    config = dataclasses.replace(SMALL, input_features="occupancy_height", skip_mode="concat")
     network = TraversabilityNetwork(config, torch.Generator().manual_seed(5))
     path = tmp_path / "model.pt"
     save_network(network, path, metadata={"threshold": 0.4863})
@@ -125,7 +129,7 @@ def test_bad_model_files_are_input_errors(tmp_path) -> None:
     with pytest.raises(InputError, match="unreadable"):
         load_network(corrupt)
     checkpoint = TraversabilityNetwork(SMALL).checkpoint()
-    checkpoint["config"]["stem_channels"] = 12
+    checkpoint["config"]["bottleneck_divisor"] = 2
     with pytest.raises(InputError, match="state_dict"):
         TraversabilityNetwork.from_checkpoint(checkpoint)
 
@@ -135,6 +139,9 @@ def test_config_validation() -> None:
         NetworkConfig(block_kernel_size=4)
     with pytest.raises(InputError, match="decoder_channels"):
         NetworkConfig(decoder_channels=(8, 8))
+    with pytest.raises(InputError, match=r"decoder_channels\[1\]: skip_mode add needs 32"):
+        NetworkConfig(decoder_channels=(64, 24, 16, 16))
+    assert NetworkConfig(decoder_channels=(64, 24, 16, 16), skip_mode="concat")
     with pytest.raises(InputError, match="unknown key"):
         from_mapping(NetworkConfig, {"channels": 3}, "network")
     built = from_mapping(

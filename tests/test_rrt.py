@@ -247,3 +247,35 @@ def test_tree_edges_for_display(wall_scene):
     assert edges.shape == (result.nodes_used - 1, 2, 2)
     assert result.tree.nodes.shape == (result.nodes_used, 2)
     assert result.time_s > 0 and result.iterations >= 1
+
+
+def test_far_start_or_goal_keep_the_grid_small_and_answer_quickly():
+    traversable, obstacles = field([WALL])
+    config = RrtConfig(max_nodes=200)
+    far_goal = plan_rrt(START, [1e4, 5.0], traversable, obstacles, np.random.default_rng(0), config)
+    assert not far_goal.goal_reached and not far_goal.goal_visible
+    assert far_goal.cloud_map.shape[0] * far_goal.cloud_map.shape[1] < 50_000
+    assert far_goal.path[-1][0] > 15.0  # toward the goal, on seen ground
+    far_start = plan_rrt([1e3, 0.0], GOAL, traversable, obstacles, np.random.default_rng(0))
+    assert not far_start.goal_reached and far_start.iterations == 0
+    np.testing.assert_allclose(far_start.path, [[1e3, 0.0]])
+
+
+def test_connect_mode_with_an_unseen_goal_falls_back_to_one_tree():
+    traversable, obstacles = field([WALL])
+    config = RrtConfig(mode="connect", max_nodes=200)
+    goal = np.array([30.0, 3.0])
+    result = plan_rrt(START, goal, traversable, obstacles, np.random.default_rng(0), config)
+    assert not result.goal_reached and (result.tree.parents == -1).sum() == 1
+    assert result.nodes_used == 200
+
+
+def test_start_at_the_goal_is_reached_at_once():
+    traversable, obstacles = field()
+    for mode in ("rrt", "connect"):
+        config = RrtConfig(mode=mode)
+        result = plan_rrt(
+            START, START + 0.1, traversable, obstacles, np.random.default_rng(0), config
+        )
+        assert result.goal_reached and result.nodes_used == 1
+        np.testing.assert_allclose(result.path, [START])

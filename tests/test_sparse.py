@@ -194,6 +194,13 @@ def test_kernel_maps_cached_once_per_level() -> None:
     down = manager.downsample_map(0, 2)
     assert manager.downsample_map(0, 2) is down
     assert down.pair_count == coordinates.shape[0]  # kernel 2: each fine site feeds one output
+    up = manager.upsample_map(0, 2)  # built directly with the parity map: equals the transpose
+    generic = down.transposed()
+    assert torch.equal(up.table(), generic.table())
+    assert torch.equal(up.single_source(), generic.single_source())
+    for kernel_map in (first, down, up, manager.submanifold_map(1, 5)):
+        active = int((kernel_map.table() != kernel_map.input_count).sum())
+        assert kernel_map.pair_count == active
 
 
 def test_deterministic_and_empty_input() -> None:

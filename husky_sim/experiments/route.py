@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -23,20 +24,28 @@ THESIS_XTE_MAX_M = 0.173
 SCENARIO = WORLDS_DIR / "scenarios" / "route_campus_loop.yaml"
 
 
-def _variants(base):
-    """Forward, reversed, and recovered from the route point nearest a mid-route start."""
+def _variants(base) -> dict:
+    """Forward (with each heading source), reversed, and recovered from mid-route.
+
+    The reversed run starts facing the reversed route (the robot is placed as a user would);
+    the recovered one starts 8 m off the loop and joins it at the nearest route point.
+    """
     mission = base.mission
-    forward = base
-    reverse = replace(
-        base, mission=replace(mission, route=replace(mission.route, follow_reverse=True))
-    )
-    mid_start = StartPose(20.0, 35.0, 0.0)  # beside the loop's far side
-    recover = replace(
-        base,
-        start=mid_start,
-        mission=replace(mission, route=replace(mission.route, recover_route=True)),
-    )
-    return {"forward": forward, "follow_reverse": reverse, "recover_route": recover}
+    reverse_route = replace(mission.route, follow_reverse=True)
+    recover_route = replace(mission.route, recover_route=True)
+    return {
+        "forward": base,
+        "forward, heading=fused": replace(base, heading=replace(base.heading, source="fused")),
+        "forward, heading=imu": replace(base, heading=replace(base.heading, source="imu")),
+        "follow_reverse": replace(
+            base,
+            start=replace(base.start, yaw=math.pi),
+            mission=replace(mission, route=reverse_route),
+        ),
+        "recover_route": replace(
+            base, start=StartPose(20.0, 35.0, 0.0), mission=replace(mission, route=recover_route)
+        ),
+    }
 
 
 def run_route_experiment(out_dir: Path, seed: int = 0) -> dict:
@@ -115,5 +124,5 @@ def _plot(route: np.ndarray, tracks: dict, out_path: Path) -> None:
     axes.set_xlabel("x east (m)")
     axes.set_ylabel("y north (m)")
     axes.legend()
-    axes.set_title("campus loop: forward, follow_reverse, recover_route (RTK, Lyapunov)")
+    axes.set_title("campus loop, RTK GNSS, Lyapunov: driven tracks")
     figure.savefig(out_path, dpi=120)

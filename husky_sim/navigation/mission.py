@@ -121,9 +121,9 @@ class WaypointMission:
             for name, measurement in sim.step(command):
                 if name == "gnss":
                     self._on_fix(measurement)
-                    self.recorder.log_fix(measurement)
                 elif name == "imu":
                     self.estimate.imu = measurement
+                self.recorder.log_measurement(name, measurement)
             previous, truth = truth, sim.ground_truth()
             distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
             window.append((truth.x, truth.y))
@@ -217,6 +217,7 @@ def run_mission(scenario, out_dir: Path, record: bool = True):
         out_dir / "run.rrd" if record else None, f"{scenario.name}-{scenario.seed}"
     )
     mission.recorder.log_world(sim.model, sim.data, sim.semantics)
+    mission.recorder.set_lidar_mount(sim.model.site("lidar").pos)
     outcome = mission.run()
     wall = time.perf_counter() - wall_start
     metrics = base_metrics(scenario)

@@ -16,6 +16,7 @@ from tqdm import tqdm
 from husky_sim.recording.metrics import TrajectoryLog, write_metrics
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.scenario import ScenarioConfig, command_at
+from husky_sim.sensors.suite import attach_sensors
 from husky_sim.sim.simulation import Simulation
 from husky_sim.sim.world import build_world
 from husky_sim.types import Twist
@@ -68,6 +69,8 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
         out_dir / "run.rrd" if record else None, f"{scenario.name}-{scenario.seed}"
     )
     recorder.log_world(sim.model, sim.data, sim.semantics)
+    recorder.set_lidar_mount(sim.model.site("lidar").pos)
+    suite = attach_sensors(sim, scenario.sensors, scenario.seed)
     trajectory = TrajectoryLog()
     metrics = base_metrics(scenario)
     period = scenario.simulation.control_period
@@ -79,7 +82,8 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
         v, w = command_at(scenario.commands, sim.time)
         command = sim.drive.clip(Twist(v, w))
         _log_tick(recorder, trajectory, sim, truth, command, tick)
-        sim.step(command)
+        for name, measurement in sim.step(command):
+            recorder.log_measurement(name, measurement)
         previous, truth = truth, sim.ground_truth()
         distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
         if sim.collisions:
@@ -101,6 +105,7 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
     trajectory.write(out_dir / "trajectory.csv")
     write_metrics(out_dir / "metrics.json", metrics)
     recorder.close()
+    suite.close()
     return RunResult(metrics, out_dir)
 
 

@@ -6,10 +6,15 @@ stride-2 encoder stages, ConvNeXt-inspired residual blocks
     linear + LayerNorm -> k^3 submanifold conv -> linear + LayerNorm -> GELU, plus the shortcut
 
 (the convolution runs on channels / bottleneck_divisor, as TeNeXt's planes / 4), a decoder of
-stride-2 transposed convolutions with skip connections (concatenation) from the encoder, and a
-per-voxel linear head whose sigmoid is the traversable probability. Voxel results are sliced
-back to the points. TeNeXt uses 7^3 kernels, 32-256 channels and skips at strides 8 and 4 only;
-the defaults here (3^3, 16-128, skips at every stride) fit the ~100 ms per scan CPU budget.
+stride-2 transposed convolutions with skip connections from the encoder, and a per-voxel linear
+head whose sigmoid is the traversable probability. Voxel results are sliced back to the points.
+
+Differences from TeNeXt, all configurable: 3^3 instead of 7^3 kernels, 16-128 instead of 32-256
+channels, skips at every stride instead of strides 8 and 4 only, and skips added instead of
+concatenated (`skip_mode`; concatenation needs a projection shortcut in every decoder block,
+measured ~10% slower). No stochastic depth (TeNeXt's drop path 0.3). `classify` measured on the
+2-core development machine, 2 torch threads, 1024x128 scans: obstacle course (35k voxels) ~90 ms
+median, rough terrain (19k) ~55 ms, open field (11k) ~37 ms.
 
 Everything is built from a frozen `NetworkConfig`; a checkpoint is the config as a plain dict
 plus the state_dict, so a file alone rebuilds the network. Initialisation draws only from the
@@ -45,6 +50,7 @@ from husky_sim.perception.voxels import (
 )
 
 CHECKPOINT_FORMAT = "husky-sim-traversability-1"
+SKIP_MODES: tuple[str, ...] = ("add", "concat")
 
 
 @dataclass(frozen=True)
@@ -58,6 +64,7 @@ class NetworkConfig:
     encoder_channels: tuple[int, ...] = constrained((16, 32, 64, 128), positive=True)
     decoder_channels: tuple[int, ...] = constrained((64, 32, 16, 16), positive=True)
     decoder_skips: tuple[bool, ...] = (True, True, True, True)  # coarsest first
+    skip_mode: str = constrained("add", choices=SKIP_MODES)  # "add" needs equal channels
     encoder_blocks: tuple[int, ...] = constrained((1, 1, 1, 1), nonnegative=True)  # per stage
     decoder_blocks: tuple[int, ...] = constrained((1, 1, 1, 1), nonnegative=True)  # coarsest first
     block_kernel_size: int = constrained(3, positive=True)  # odd
@@ -77,6 +84,18 @@ class NetworkConfig:
                     f"{name}: expected {stages} entries (one per encoder stage), got "
                     f"{len(getattr(self, name))}"
                 )
+        if self.skip_mode not in SKIP_MODES:
+            raise InputError(f"skip_mode: expected add or concat, got {self.skip_mode!r}")
+        if self.skip_mode == "add":
+            sources = (self.stem_channels, *self.encoder_channels[:-1])[::-1]
+            for index, (skip, channels, source) in enumerate(
+                zip(self.decoder_skips, self.decoder_channels, sources, strict=True)
+            ):
+                if skip and channels != source:
+                    raise InputError(
+                        f"decoder_channels[{index}]: skip_mode add needs {source} channels "
+                        f"(the encoder's at that stride), got {channels}"
+                    )
         if self.input_features not in FEATURE_CHOICES:
             raise InputError(
                 f"input_features: expected one of {', '.join(FEATURE_CHOICES)}, "
@@ -217,7 +236,8 @@ class TraversabilityNetwork(torch.nn.Module):
         for index, channels in enumerate(config.decoder_channels):
             conv = TransposedConv3d(previous, channels, sampling, generator=generator)
             self.ups.append(_NormalisedConv(conv, channels))
-            skip = skip_channels[-2 - index] if config.decoder_skips[index] else 0
+            concatenated = config.decoder_skips[index] and config.skip_mode == "concat"
+            skip = skip_channels[-2 - index] if concatenated else 0
             blocks = config.decoder_blocks[index]
             self.decoder.append(_stage(channels + skip, channels, blocks, config, generator))
             previous = channels
@@ -233,8 +253,11 @@ class TraversabilityNetwork(torch.nn.Module):
         for index, (up, stage) in enumerate(zip(self.ups, self.decoder, strict=True)):
             output = up(output)
             if self.config.decoder_skips[index]:
-                skip = skips[-2 - index]
-                output = output.with_features(torch.cat([output.features, skip.features], 1))
+                skip = skips[-2 - index].features
+                if self.config.skip_mode == "add":
+                    output = output.with_features(output.features + skip)
+                else:
+                    output = output.with_features(torch.cat([output.features, skip], 1))
             output = stage(output)
         return self.head(output.features).squeeze(1)
 

@@ -131,7 +131,9 @@ class CloudMap:
 
     def _representatives(self, points: np.ndarray) -> np.ndarray:
         """One actual traversable point per occupied cell, in cell order; also kept per cell."""
-        rows, columns = self._cells(points)
+        # All points lie inside the grid (it spans their box), so truncation is the floor.
+        rows = ((points[:, 1] - self.origin[1]) * self.inverse_resolution).astype(np.intp)
+        columns = ((points[:, 0] - self.origin[0]) * self.inverse_resolution).astype(np.intp)
         representative = np.full(self.shape[0] * self.shape[1], -1, dtype=np.intp)
         representative[rows * self.shape[1] + columns] = np.arange(len(points))
         occupied = representative >= 0
@@ -145,14 +147,12 @@ class CloudMap:
             int(self.shape[0] * self.resolution / voxel),
             int(self.shape[1] * self.resolution / voxel),
         )
-        scaled = (points - self.origin) / voxel
-        rows, columns = (
-            np.floor(scaled[:, 1]).astype(np.intp),
-            np.floor(scaled[:, 0]).astype(np.intp),
-        )
-        keep = (rows >= 0) & (rows < shape[0]) & (columns >= 0) & (columns < shape[1])
+        scaled_x = (points[:, 0] - self.origin[0]) / voxel
+        scaled_y = (points[:, 1] - self.origin[1]) / voxel
+        keep = (scaled_x >= 0) & (scaled_x < shape[1]) & (scaled_y >= 0) & (scaled_y < shape[0])
+        rows, columns = scaled_y[keep].astype(np.intp), scaled_x[keep].astype(np.intp)
         occupied = np.zeros(shape[0] * shape[1], dtype=bool)
-        occupied[rows[keep] * shape[1] + columns[keep]] = True
+        occupied[rows * shape[1] + columns] = True
         cells = np.flatnonzero(occupied)
         return self.origin + (np.column_stack([cells % shape[1], cells // shape[1]]) + 0.5) * voxel
 
@@ -375,26 +375,23 @@ class CloudMap:
         x0, y0 = float(start[0]), float(start[1])
         dx, dy = float(end[0]) - x0, float(end[1]) - y0
         count = max(1, math.ceil(math.hypot(dx, dy) / self.edge_resolution))
-        waive = 0.0
-        if rule is not None:
-            cx, cy = rule.center
-            reach = rule.escape_radius if rule.clearance is not None else rule.support_radius
-            if (
-                min(math.hypot(x0 - cx, y0 - cy), math.hypot(x0 + dx - cx, y0 + dy - cy))
-                < reach + 0.5
-            ):
-                if rule.clearance is not None:
-                    count = 9  # escaping: the vectorised path applies the relaxed clearance
-                waive = rule.support_radius**2
+        waive, cx, cy = 0.0, 0.0, 0.0  # support waived within sqrt(waive) of (cx, cy)
+        if rule is not None and _reaches(rule, x0, y0, x0 + dx, y0 + dy):
+            if rule.clearance is not None:
+                count = 9  # escaping: the vectorised path applies the relaxed clearance
+            waive, (cx, cy) = rule.support_radius**2, rule.center
         if count > 8:
             return bool(self.segments_valid(np.array([[x0, y0]]), (x0 + dx, y0 + dy), rule)[0])
         # Short edges (every RRT extension): plain floats beat numpy's per-call cost.
-        ox, oy, scale = self.origin[0], self.origin[1], self.inverse_resolution
+        scale = self.inverse_resolution
         last_row, last_column, width = self.shape[0] - 1, self.shape[1] - 1, self.shape[1]
         table, unsure = self.code_bytes, []
-        for step in range(1, count + 1):
-            fraction = step / count
-            x, y = x0 + fraction * dx, y0 + fraction * dy
+        step_x, step_y = dx / count, dy / count
+        x, y = x0, y0
+        ox, oy = float(self.origin[0]), float(self.origin[1])
+        for _ in range(count):
+            x += step_x
+            y += step_y
             row, column = int((y - oy) * scale), int((x - ox) * scale)
             if not (0 <= row <= last_row and 0 <= column <= last_column):
                 return False  # beyond the grid
@@ -458,6 +455,13 @@ class CloudMap:
             good |= open_ & (failures == 0)
         valid[alive] = good
         return valid
+
+
+def _reaches(rule: StartRule, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Whether a short segment (<= 0.8 m) may come within the rule's radii of the start."""
+    cx, cy = rule.center
+    reach = (rule.escape_radius if rule.clearance is not None else rule.support_radius) + 0.5
+    return min((x0 - cx) ** 2 + (y0 - cy) ** 2, (x1 - cx) ** 2 + (y1 - cy) ** 2) < reach**2
 
 
 def _sample(

@@ -149,6 +149,8 @@ def plan_rrt_on_map(
     path, reached, iterations = None, False, 0
     if not goal_collision and np.hypot(*(goal - start)) <= config.goal_tolerance:
         path, reached = start[None, :], True  # already there
+    elif rule is None:
+        path = start[None, :]  # the start lies beyond the grid: > 10 m from any seen ground
     elif not goal_collision and config.mode == "connect" and goal_visible:
         trees.append(_Tree(goal, config.max_nodes + 1))
         path, iterations = _grow_connect(trees, cloud_map, rng, config, rule)
@@ -290,7 +292,8 @@ class _Batch:
         best, best_squared = int(self.near[index]), float(self.near_squared[index])
         xs, ys = tree.x_list, tree.y_list
         for node in range(self.frozen, tree.size):
-            squared = (xs[node] - x) ** 2 + (ys[node] - y) ** 2
+            dx, dy = xs[node] - x, ys[node] - y
+            squared = dx * dx + dy * dy
             if squared < best_squared:
                 best, best_squared = node, squared
         return best, (x, y)

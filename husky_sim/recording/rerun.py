@@ -16,6 +16,8 @@ import rerun as rr
 from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, GeomSemantics
 
 GEOM = mujoco.mjtGeom
+CLOUD_PERIOD_S = 2.0
+CLOUD_STRIDE = 4
 # FixStatus order: NO_FIX grey, SPS red, DGPS orange, RTK float yellow, RTK fixed green
 _FIX_COLORS = {
     0: (128, 128, 128),
@@ -43,6 +45,8 @@ class RerunRecorder:
         if path is not None:
             self._stream.save(str(path))
         self._driven: list[tuple[float, float, float]] = []
+        self._next_cloud = 0.0
+        self._lidar_mount = np.array([0.2, 0.0, 0.7])
 
     def set_time(self, t: float, tick: int) -> None:
         """Select the timelines for the next log calls."""
@@ -190,6 +194,51 @@ class RerunRecorder:
             rr.GeoPoints(lat_lon=[[fix.latitude, fix.longitude]], radii=0.3, colors=[color]),
         )
         self.log("world/gnss", rr.Points3D([[fix.x, fix.y, fix.z]], radii=0.05, colors=[color]))
+
+    def log_measurement(self, name: str, measurement) -> None:
+        """Any sensor's measurement, by sensor name (gnss, imu, lidar, camera)."""
+        if not self.enabled:
+            return
+        if name == "gnss":
+            self.log_fix(measurement)
+        elif name == "imu":
+            for axis, value in zip("xyz", measurement.angular_velocity, strict=True):
+                self.log(f"plots/imu/angular_velocity/{axis}", rr.Scalars(float(value)))
+            for axis, value in zip("xyz", measurement.linear_acceleration, strict=True):
+                self.log(f"plots/imu/linear_acceleration/{axis}", rr.Scalars(float(value)))
+            self.log("plots/imu/yaw", rr.Scalars(float(measurement.roll_pitch_yaw()[2])))
+        elif name == "lidar":
+            self.log_cloud(measurement)
+        elif name == "camera":
+            self.log(f"world/husky/{measurement.camera}", rr.Image(measurement.data))
+
+    def log_cloud(self, cloud) -> None:
+        """A LiDAR sweep under world/husky/lidar (sensor frame), coloured by class and by height.
+
+        Logged at most every CLOUD_PERIOD_S and every CLOUD_STRIDE-th point: a full OS1-128
+        stream would add ~16 MB per simulated second to the file.
+        """
+        if not self.enabled or cloud.stamp < self._next_cloud - 1e-9:
+            return
+        self._next_cloud = cloud.stamp + CLOUD_PERIOD_S
+        points = cloud.points[::CLOUD_STRIDE]
+        xyz = np.column_stack([points["x"], points["y"], points["z"]])
+        palette = np.array([CLASS_COLORS[name] for name in CLASS_NAMES], dtype=np.uint8)
+        self.log("world/husky/lidar", rr.Transform3D(translation=self._lidar_mount))
+        self.log(
+            "world/husky/lidar/by_class",
+            rr.Points3D(xyz, colors=palette[points["label"]], radii=0.03),
+        )
+        height = np.clip((xyz[:, 2] + 0.7) / 4.0, 0.0, 1.0)  # 0 at the ground, 1 at 3.3 m
+        colors = np.column_stack([255 * height, 80 + 100 * (1 - height), 255 * (1 - height)])
+        self.log(
+            "world/husky/lidar/by_height",
+            rr.Points3D(xyz, colors=colors.astype(np.uint8), radii=0.03),
+        )
+
+    def set_lidar_mount(self, translation: np.ndarray) -> None:
+        """The LiDAR's fixed offset in the robot frame (m), for world/husky/lidar."""
+        self._lidar_mount = np.asarray(translation, dtype=float)
 
     def log_command(self, v: float, w: float) -> None:
         """Commanded linear and angular velocity as time series."""

@@ -11,6 +11,11 @@ extrapolating the pose at `stamp` backwards with the site's current twist (const
 sweep). Points are expressed in the sensor frame *at their firing time*, as a real spinning LiDAR
 reports them, so a cloud moved to the world frame with the single pose at `stamp` shows the
 smear of a moving robot. `motion_distortion: false` casts every column from the pose at `stamp`.
+
+Self-occlusion: the robot never returns points, but its body still blocks the rays that meet
+it (the near blind zone around a real robot). The body is rigid about the sensor, so the set
+of blocked rays is computed once, from the robot geoms posed in the sensor frame; the geom
+that encloses the sensor (its own housing) is left out.
 """
 
 from __future__ import annotations
@@ -20,11 +25,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import open3d as o3d
 from scipy import special
 
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
-from husky_sim.sensors.raycast import Raycaster
+from husky_sim.sensors.raycast import Raycaster, tessellate_geom
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
 
 POINT_DTYPE = np.dtype(
@@ -188,7 +194,6 @@ class Lidar:
             )
         ).astype(np.float32)
         self.column_offsets_s = (np.arange(columns) * self.period_s / columns).astype(np.float32)
-        self._column_shift = columns.bit_length() - 1  # columns is a power of two
         self.reflectivity = np.array([_REFLECTIVITY[name] for name in CLASS_NAMES], np.float32)
         self._min_slope_cosine = np.float32(math.cos(config.max_slope))
         # Inverse-CDF table: a 16-bit uniform draw picks a standard normal quantile (to 4.3
@@ -200,6 +205,18 @@ class Lidar:
         self._ray_items = self._rays.view(_TRIPLET)  # (N, 2): origin, direction
         self._directions = np.empty((beams, 3 * columns), dtype=np.float32)
         self._velocity = np.zeros(6)
+        geoms = raycaster.geom_of_geometry
+        self._class_of_geometry = semantics.class_id[geoms].astype(np.int16)
+        self._traversable_of_geometry = semantics.traversable[geoms].astype(bool)
+        self.self_occluded = _self_occluded_rays(
+            model, semantics, self.site_id, self.local_directions
+        )
+        ray = np.arange(columns * beams)
+        self._ray_fields = {  # per ray, fixed by the beam layout
+            "ring": (ray // columns).astype(np.uint16),
+            "column": (ray % columns).astype(np.uint16),
+            "t": self.column_offsets_s[ray % columns],
+        }
 
     def sample(self, data: mujoco.MjData) -> PointCloud:
         """Cast one sweep at data.time (kinematics of `data` must be current)."""
@@ -290,44 +307,83 @@ class Lidar:
         normal: np.ndarray,
         draws: np.ndarray | None,
     ) -> np.ndarray:
-        """Points of the sweep from the raw hits of its rays."""
+        """Points of the sweep from the raw hits of its rays (consumes `distance`).
+
+        Arithmetic runs on whole per-ray arrays, then each output field is gathered once by
+        the index of the valid returns (np.take: several times faster than fancy indexing
+        with unsigned indices, and than boolean masks).
+        """
         config = self.config
-        index = np.flatnonzero(distance <= config.max_range_m + 5.0 * config.range_noise_m)
-        measured = distance[index]
-        if draws is not None:
-            measured = measured + self._noise_table[draws[index]]
-        if config.range_resolution_m > 0.0:
-            step = np.float32(config.range_resolution_m)
-            measured = np.round(measured / step) * step
-        keep = (measured >= config.min_range_m) & (measured <= config.max_range_m)
-        index, measured = index[keep], measured[keep]
-        geom_id = self.raycaster.geom_of_geometry[geometry[index]]
         rays = self._rays
-        # cos(incidence) = -n.d with the normal turned toward the sensor; the turned normal's up
-        # component is the cosine of the surface slope in the world frame.
-        along = (
-            normal[:, 0][index] * rays[:, 3][index]
-            + normal[:, 1][index] * rays[:, 4][index]
-            + normal[:, 2][index] * rays[:, 5][index]
-        )
-        normal_up = normal[:, 2][index]
-        up = np.where(along <= 0.0, normal_up, -normal_up)
-        label = self.semantics.class_id[geom_id]
-        column = index & (config.columns - 1)
+        with np.errstate(invalid="ignore"):  # misses are +inf until dropped
+            if draws is not None:
+                distance += np.take(self._noise_table, draws)
+            if config.range_resolution_m > 0.0:
+                distance *= np.float32(1.0 / config.range_resolution_m)
+                np.round(distance, out=distance)
+                distance *= np.float32(config.range_resolution_m)
+            valid = distance >= config.min_range_m
+            valid &= distance <= config.max_range_m
+        valid &= ~self.self_occluded
+        index = np.flatnonzero(valid)
+        # cos(incidence) = -n.d with the normal turned toward the sensor; the turned normal's
+        # up component is the cosine of the surface slope in the world frame.
+        along = normal[:, 0] * rays[:, 3]
+        along += normal[:, 1] * rays[:, 4]
+        along += normal[:, 2] * rays[:, 5]
+        flat = np.where(along <= 0.0, normal[:, 2], -normal[:, 2]) >= self._min_slope_cosine
+        np.abs(along, out=along)
+        hit = np.take(geometry, index)
+        label = np.take(self._class_of_geometry, hit)
+        measured = np.take(distance, index)
         local = self.local_directions
+        fixed = self._ray_fields
         points = np.empty(index.size, dtype=POINT_DTYPE)
-        points["x"] = measured * local[0][index]
-        points["y"] = measured * local[1][index]
-        points["z"] = measured * local[2][index]
+        points["x"] = measured * np.take(local[0], index)
+        points["y"] = measured * np.take(local[1], index)
+        points["z"] = measured * np.take(local[2], index)
         points["range"] = measured
-        points["ring"] = index >> self._column_shift
-        points["column"] = column
-        points["t"] = self.column_offsets_s[column]
-        points["intensity"] = self.reflectivity[label] * np.abs(along)
+        points["ring"] = np.take(fixed["ring"], index)
+        points["column"] = np.take(fixed["column"], index)
+        points["t"] = np.take(fixed["t"], index)
+        points["intensity"] = np.take(self.reflectivity, label) * np.take(along, index)
         points["label"] = label
-        points["traversable"] = self.semantics.traversable[geom_id] & (up >= self._min_slope_cosine)
-        points["geom"] = geom_id
+        points["traversable"] = np.take(self._traversable_of_geometry, hit) & np.take(flat, index)
+        points["geom"] = np.take(self.raycaster.geom_of_geometry, hit)
         return points
+
+
+def _self_occluded_rays(
+    model: mujoco.MjModel, semantics: GeomSemantics, site_id: int, local_directions: np.ndarray
+) -> np.ndarray:
+    """Bool per ray: the robot's body, posed in the sensor frame at qpos0, blocks the ray."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    site_position = data.site_xpos[site_id]
+    site_rotation = data.site_xmat[site_id].reshape(3, 3)
+    scene = o3d.t.geometry.RaycastingScene()
+    axes = np.hstack((np.zeros((3, 3)), np.eye(3))).astype(np.float32)
+    empty = True
+    for geom_id in np.flatnonzero(semantics.is_robot):
+        vertices, triangles = tessellate_geom(model, int(geom_id), 0.003, 10.0)
+        if triangles.shape[0] == 0:
+            continue
+        world = vertices @ data.geom_xmat[geom_id].reshape(3, 3).T + data.geom_xpos[geom_id]
+        local = o3d.core.Tensor(((world - site_position) @ site_rotation).astype(np.float32))
+        faces = o3d.core.Tensor(triangles.astype(np.uint32))
+        # Odd crossings along the axes: the sensor sits inside this geom (its housing).
+        alone = o3d.t.geometry.RaycastingScene()
+        alone.add_triangles(local, faces)
+        crossings = alone.count_intersections(o3d.core.Tensor(axes)).numpy()
+        if np.sum(crossings % 2) >= 2:
+            continue
+        scene.add_triangles(local, faces)
+        empty = False
+    if empty:
+        return np.zeros(local_directions.shape[1], dtype=bool)
+    rays = np.hstack((np.zeros_like(local_directions.T), local_directions.T))
+    hits = scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32)))
+    return np.isfinite(hits["t_hit"].numpy())
 
 
 def _rotation_exponential(rotation_vectors: np.ndarray) -> np.ndarray:

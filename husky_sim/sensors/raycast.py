@@ -78,7 +78,7 @@ class Raycaster:
         plane_half_extent_m: float | None = None,
         threads: int = 0,
     ) -> Raycaster:
-        """Build the scene from the geoms of `model` at the poses in `data` (after mj_forward).
+        """Build the scene from the geoms of `model` at the poses of `data` (its qpos and mocap).
 
         geom_groups: only geoms of these MuJoCo groups (all groups when None).
         tolerance_m: largest gap between a tessellated curved surface and the exact primitive.
@@ -93,6 +93,12 @@ class Raycaster:
         included = _included_geoms(model, semantics, exclude_robot, geom_groups)
         if plane_half_extent_m is None:
             plane_half_extent_m = max(1000.0, 2.0 * float(model.stat.extent))
+        # Geom poses from the state itself, so a `data` not yet through mj_forward works too.
+        posed = mujoco.MjData(model)
+        posed.qpos[:] = data.qpos
+        posed.mocap_pos[:] = data.mocap_pos
+        posed.mocap_quat[:] = data.mocap_quat
+        mujoco.mj_kinematics(model, posed)
         scene = o3d.t.geometry.RaycastingScene()
         geom_of_geometry: list[int] = []
         triangle_count = 0
@@ -103,8 +109,8 @@ class Raycaster:
             if triangles.shape[0] == 0:
                 included[geom_id] = False
                 continue
-            rotation = data.geom_xmat[geom_id].reshape(3, 3)
-            world = vertices @ rotation.T + data.geom_xpos[geom_id]
+            rotation = posed.geom_xmat[geom_id].reshape(3, 3)
+            world = vertices @ rotation.T + posed.geom_xpos[geom_id]
             geometry_id = scene.add_triangles(
                 o3d.core.Tensor(world.astype(np.float32)),
                 o3d.core.Tensor(triangles.astype(np.uint32)),
