@@ -18,7 +18,7 @@ from pathlib import Path
 from husky_sim.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
-EXPERIMENTS = ("controllers", "route")
+EXPERIMENTS = ("controllers", "route", "campus")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -71,6 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
     from husky_sim.planning.plan_cli import add_plan_parser
 
     add_plan_parser(verbs)
+
+    from husky_sim.navigation.goto import add_goto_parser
+
+    add_goto_parser(verbs)
 
     bench = verbs.add_parser("bench", help="performance figures (medians of several runs)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
@@ -310,10 +314,15 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         passed = all(
             check.get("lyapunov_beats_pd_everywhere", True) for check in metrics["checks"].values()
         )
-    else:
+    elif args.name == "route":
         from husky_sim.experiments.route import run_route_experiment
 
         metrics = run_route_experiment(out, seed=args.seed)
+        passed = all(row["success"] for row in metrics["rows"])
+    else:
+        from husky_sim.experiments.campus import run_campus_experiment
+
+        metrics = run_campus_experiment(out, seed=args.seed)
         passed = all(row["success"] for row in metrics["rows"])
     print((out / "table.md").read_text(), end="")
     print(f"outputs         {out}/ (table.md, table.csv, metrics.json, figures)")
@@ -342,7 +351,14 @@ _VERBS = {
     "bench": _cmd_bench,
     "plan": lambda args: _plan(args),
     "experiment": _cmd_experiment,
+    "goto": lambda args: _goto(args),
 }
+
+
+def _goto(args: argparse.Namespace) -> int:
+    from husky_sim.navigation.goto import cmd_goto
+
+    return _report(cmd_goto(args))
 
 
 def _plan(args: argparse.Namespace) -> int:

@@ -90,7 +90,8 @@ def test_imu_yaw_drift_is_what_the_estimator_reports() -> None:
 
 
 def test_factory_and_config_validation() -> None:
-    assert isinstance(make_heading_estimator(HeadingConfig()), GnssHeading)
+    assert isinstance(make_heading_estimator(HeadingConfig()), FusedHeading)  # the default
+    assert isinstance(make_heading_estimator(HeadingConfig(source="gnss")), GnssHeading)
     assert isinstance(make_heading_estimator(HeadingConfig(source="fused")), FusedHeading)
     config = from_mapping(HeadingConfig, {"source": "fused", "initial_yaw_std": 90}, "heading")
     assert config.initial_yaw_std == pytest.approx(math.pi / 2)

@@ -95,3 +95,34 @@ def test_route_csv_with_nan_is_rejected(tmp_path):
     path = write_scenario(tmp_path, "  route: {csv: route.csv}")
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
     assert not (tmp_path / "out").exists()  # rejected before anything is written
+
+
+def test_goto_plans_from_the_fix_and_drives_to_the_goal(tmp_path, capsys):
+    out = tmp_path / "goto"
+    code = main(["goto", "--from", "Innova", "--to-xy=-60,20", "--out", str(out), "--no-record"])
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] and metrics["collisions"] == 0
+    assert metrics["global_path_length_m"] == pytest.approx(40.0, abs=2.0)
+    assert metrics["distance_m"] == pytest.approx(metrics["global_path_length_m"], rel=0.1)
+    assert metrics["xte_max_m"] < 0.3
+    header = (out / "global_path.csv").read_text().splitlines()[0]
+    assert header == "latitude,longitude"
+    assert (out / "route.png").stat().st_size > 10_000
+    assert "Innova" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--to", "Atlantis"], "unknown building 'Atlantis'"),
+        (["--to-xy", "abc"], "--to-xy: expected X,Y"),
+        (["--to-xy=900,900"], "goal"),
+        (["--world", str(SCENARIOS.parent / "open_field.yaml"), "--to", "Altet"], "no OSM extract"),
+    ],
+)
+def test_goto_bad_input_exits_2(tmp_path, capsys, arguments, message):
+    out = tmp_path / "goto"
+    assert main(["goto", *arguments, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()

@@ -188,3 +188,14 @@ def test_campus_loop_is_what_the_generator_script_writes(tmp_path: Path) -> None
     out = tmp_path / "loop.csv"
     module.write_csv(out, times, module.recorded_positions(rng, curve, distances), rng)
     assert out.read_text(encoding="utf-8") == CAMPUS_LOOP.read_text(encoding="utf-8")
+
+
+def test_interpolate_route_spacing_and_ends():
+    from husky_sim.planning.routes import interpolate_route
+
+    points = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0]])
+    dense = interpolate_route(points, 2.0)
+    steps = np.hypot(*np.diff(dense, axis=0).T)
+    assert np.allclose(dense[0], [0, 0]) and np.allclose(dense[-1], [10, 5])
+    assert steps.max() <= 2.0 + 1e-9 and len(dense) == 9
+    assert np.allclose(interpolate_route(points[:1], 2.0), points[:1])

@@ -40,7 +40,8 @@ class HeadingConfig:
     assumed while no IMU rate arrives.
     """
 
-    source: str = constrained("gnss", choices=HEADING_SOURCES)
+    # Default: `fused`, best in the route experiment (XTE 0.0080 m vs 0.0085 m gnss, 0.087 m imu).
+    source: str = constrained("fused", choices=HEADING_SOURCES)
     min_displacement: float = constrained(0.10, positive=True)
     position_std: float = constrained(0.01, positive=True)
     yaw_rate_std: float = constrained(0.01, positive=True)

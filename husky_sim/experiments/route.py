@@ -116,13 +116,11 @@ def _plot(route: np.ndarray, tracks: dict, out_path: Path) -> None:
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
     axes.plot(route[:, 0], route[:, 1], "k.", ms=3, label="route waypoints (1.2 m)")
-    for (name, (x, y)), color in zip(
-        tracks.items(), ("tab:blue", "tab:orange", "tab:green"), strict=True
-    ):
-        axes.plot(x, y, color=color, lw=1.0, label=name)
+    for name, (x, y) in tracks.items():
+        axes.plot(x, y, lw=1.0, label=name)
     axes.set_aspect("equal")
     axes.set_xlabel("x east (m)")
     axes.set_ylabel("y north (m)")
-    axes.legend()
+    axes.legend(loc="center", fontsize=8)
     axes.set_title("campus loop, RTK GNSS, Lyapunov: driven tracks")
     figure.savefig(out_path, dpi=120)

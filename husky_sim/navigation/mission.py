@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from husky_sim.control.heading import make_heading_estimator
 from husky_sim.control.tracking import CrossTrackStatistics, WaypointTracker
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission_config import MissionConfig
-from husky_sim.planning.routes import load_route
+from husky_sim.planning.routes import Route, load_route
 from husky_sim.recording.metrics import TrajectoryLog, write_metrics
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.sensors.gnss import FixStatus, NavSatFix
@@ -51,7 +52,15 @@ class _Estimate:
 class WaypointMission:
     """One waypoint mission on a simulation with sensors; `run()` returns the metrics dict."""
 
-    def __init__(self, scenario, sim: Simulation, recorder: RerunRecorder) -> None:
+    def __init__(
+        self,
+        scenario,
+        sim: Simulation,
+        recorder: RerunRecorder,
+        route_from_fix: Callable[[float, float], Route] | None = None,
+    ) -> None:
+        """route_from_fix: plan the route from the first GNSS position (x, y m) instead of
+        loading the scenario's route (goal-directed runs: `husky-sim goto`)."""
         mission: MissionConfig = scenario.mission
         self.scenario = scenario
         self.mission = mission
@@ -61,20 +70,32 @@ class WaypointMission:
         if "gnss" not in self.suite.sensors:
             raise InputError("sensors.gnss.enabled: a waypoint mission needs the GNSS")
         start = scenario.start
-        route = load_route(mission.route, sim.frame, (start.x, start.y), scenario.base_dir or None)
-        check_inside_world(route.waypoints, scenario.world)
-        self.route = route
-        self.tracker = WaypointTracker(
-            route.waypoints, (start.x, start.y), mission.precision, mission.advance_when_passed
-        )
-        path = np.vstack([[start.x, start.y], route.waypoints])
-        self.controller = make_controller(scenario.controller, path)
         self.heading = make_heading_estimator(scenario.heading, initial_yaw=start.yaw)
         antenna = sim.model.site("gnss_antenna").id
         self._lever_arm = np.array(sim.model.site_pos[antenna][:2], dtype=float)  # body frame
         self.estimate = _Estimate(yaw=start.yaw)
         self.statistics = CrossTrackStatistics()
         self.trajectory = TrajectoryLog()
+        self.route: Route | None = None
+        self.tracker: WaypointTracker | None = None
+        self._route_from_fix = route_from_fix
+        if route_from_fix is None:
+            base_dir = scenario.base_dir or None
+            self._set_route(
+                load_route(mission.route, sim.frame, (start.x, start.y), base_dir),
+                (start.x, start.y),
+            )
+
+    def _set_route(self, route: Route, start_xy: tuple[float, float]) -> None:
+        mission = self.mission
+        check_inside_world(route.waypoints, self.scenario.world)
+        self.route = route
+        self.tracker = WaypointTracker(
+            route.waypoints, start_xy, mission.precision, mission.advance_when_passed
+        )
+        path = np.vstack([start_xy, route.waypoints])
+        self.controller = make_controller(self.scenario.controller, path)
+        self.recorder.log_route(route.waypoints, route.latitudes, route.longitudes)
 
     def _on_fix(self, fix: NavSatFix) -> None:
         if fix.status == FixStatus.NO_FIX or not math.isfinite(fix.x):
@@ -93,7 +114,11 @@ class WaypointMission:
 
     def _command(self) -> Twist:
         estimate = self.estimate
-        if self.tracker.finished or not estimate.valid(self.sim.time, self.mission.fix_timeout_s):
+        if not estimate.valid(self.sim.time, self.mission.fix_timeout_s):
+            return Twist(0.0, 0.0)
+        if self.tracker is None:  # goal-directed: plan from the first fix
+            self._set_route(self._route_from_fix(estimate.x, estimate.y), (estimate.x, estimate.y))
+        if self.tracker.finished:
             return Twist(0.0, 0.0)
         pose = Pose2D(estimate.x, estimate.y, estimate.yaw)
         self.tracker.update(pose.x, pose.y)
@@ -109,13 +134,12 @@ class WaypointMission:
         window = deque(maxlen=max(2, int(round(mission.stuck_time_s / period)) + 1))
         truth = sim.ground_truth()
         distance, reason, success = 0.0, "timeout", False
-        self.recorder.log_route(self.route.waypoints, self.route.latitudes, self.route.longitudes)
         for tick in tqdm(
             range(ticks), desc=self.scenario.name, unit="tick", leave=False, disable=None
         ):
             command = self._command()
             self._log(tick, truth, command)
-            if self.tracker.finished:
+            if self.tracker is not None and self.tracker.finished:
                 reason, success = "all waypoints reached", True
                 break
             for name, measurement in sim.step(command):
@@ -144,18 +168,19 @@ class WaypointMission:
             "success": success,
             "reason": reason,
             "distance_m": distance,
-            "waypoints_total": len(self.route.waypoints),
-            "waypoints_reached": int(self.tracker.target_index),
+            "waypoints_total": 0 if self.route is None else len(self.route.waypoints),
+            "waypoints_reached": 0 if self.tracker is None else int(self.tracker.target_index),
             "xte_mean_m": self.statistics.mean if self.statistics.count else None,
             "xte_max_m": self.statistics.maximum if self.statistics.count else None,
         }
 
     def _log(self, tick: int, truth: GroundTruth, command: Twist) -> None:
-        xte = self.tracker.cross_track_error(truth.x, truth.y)
-        if self.estimate.valid(self.sim.time, self.mission.fix_timeout_s):
+        xte, index = math.nan, -1
+        if self.tracker is not None:
+            xte = self.tracker.cross_track_error(truth.x, truth.y)
             self.statistics.add(xte)
+            index = min(self.tracker.target_index, len(self.route.waypoints) - 1)
         estimate = self.estimate
-        index = min(self.tracker.target_index, len(self.route.waypoints) - 1)
         self.trajectory.append(
             t=truth.t,
             x=truth.x,
@@ -176,13 +201,7 @@ class WaypointMission:
         self.recorder.set_time(truth.t, tick)
         self.recorder.log_pose(truth.x, truth.y, truth.z, self.sim.data.qpos[3:7])
         self.recorder.log_command(command.v, command.w)
-        self.recorder.log("plots/xte", _scalars(xte))
-
-
-def _scalars(value: float):
-    import rerun as rr
-
-    return rr.Scalars(value)
+        self.recorder.log_scalar("plots/xte", xte)
 
 
 def _moved(window: deque) -> float:
@@ -202,8 +221,16 @@ def check_inside_world(waypoints: np.ndarray, world) -> None:
             )
 
 
-def run_mission(scenario, out_dir: Path, record: bool = True):
-    """Build the world, run the scenario's waypoint mission, write the outputs."""
+def run_mission(
+    scenario,
+    out_dir: Path,
+    record: bool = True,
+    route_from_fix: Callable[[float, float], Route] | None = None,
+    log_static: Callable[[RerunRecorder], None] | None = None,
+):
+    """Build the world, run the scenario's waypoint mission, write the outputs.
+
+    log_static: adds the caller's own static content (e.g. the road map) to the recording."""
     from husky_sim.navigation.open_loop import RunResult, base_metrics
 
     wall_start = time.perf_counter()
@@ -211,12 +238,17 @@ def run_mission(scenario, out_dir: Path, record: bool = True):
         build_world(scenario.world), scenario.simulation, scenario.drive, scenario.start
     )
     recorder = RerunRecorder(None, "")  # replaced once the mission validated its route
-    mission = WaypointMission(scenario, sim, recorder)
+    mission = WaypointMission(scenario, sim, recorder, route_from_fix)
     out_dir.mkdir(parents=True, exist_ok=True)
     mission.recorder = RerunRecorder(
         out_dir / "run.rrd" if record else None, f"{scenario.name}-{scenario.seed}"
     )
     mission.recorder.log_world(sim.model, sim.data, sim.semantics)
+    if log_static is not None:
+        log_static(mission.recorder)
+    if mission.route is not None:
+        route = mission.route
+        mission.recorder.log_route(route.waypoints, route.latitudes, route.longitudes)
     mission.recorder.set_lidar_mount(sim.model.site("lidar").pos)
     outcome = mission.run()
     wall = time.perf_counter() - wall_start

@@ -31,20 +31,7 @@ def add_plan_parser(verbs) -> argparse.ArgumentParser:
     plan.add_argument(
         "--osm", default=str(DEFAULT_OSM), help=f"OSM XML file (default {DEFAULT_OSM})"
     )
-    goal = plan.add_mutually_exclusive_group(required=True)
-    goal.add_argument("--to", metavar="NAME", help="goal building name")
-    goal.add_argument("--to-xy", metavar="X,Y", help="goal in local metres (x east, y north)")
-    goal.add_argument(
-        "--to-lat", type=float, metavar="LAT", help="goal latitude (deg), with --to-lon"
-    )
-    plan.add_argument("--to-lon", type=float, metavar="LON", help="goal longitude (deg)")
-    plan.add_argument(
-        "--from",
-        dest="origin",
-        default="0,0",
-        metavar="NAME|X,Y",
-        help="start: building name or local X,Y metres (default 0,0, the reference)",
-    )
+    add_goal_arguments(plan)
     plan.add_argument(
         "--max-snap",
         type=float,
@@ -57,6 +44,24 @@ def add_plan_parser(verbs) -> argparse.ArgumentParser:
     return plan
 
 
+def add_goal_arguments(parser: argparse.ArgumentParser) -> None:
+    """--to NAME | --to-xy X,Y | --to-lat LAT --to-lon LON, and --from NAME|X,Y."""
+    goal = parser.add_mutually_exclusive_group(required=True)
+    goal.add_argument("--to", metavar="NAME", help="goal building name")
+    goal.add_argument("--to-xy", metavar="X,Y", help="goal in local metres (x east, y north)")
+    goal.add_argument(
+        "--to-lat", type=float, metavar="LAT", help="goal latitude (deg), with --to-lon"
+    )
+    parser.add_argument("--to-lon", type=float, metavar="LON", help="goal longitude (deg)")
+    parser.add_argument(
+        "--from",
+        dest="origin",
+        default="0,0",
+        metavar="NAME|X,Y",
+        help="start: building name or local X,Y metres (default 0,0, the reference)",
+    )
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan, print length and node count, write global_path.csv and route.png; 0 on success.
     Bad input raises InputError."""
@@ -64,14 +69,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise InputError(f"--max-snap: expected a positive number of metres, got {args.max_snap}")
     osm_map = load_osm(args.osm)
     road_graph = build_road_graph(osm_map)
-    goal_target, goal_text = _goal(args, osm_map.frame)
-    origin_target = _target(args.origin, "--from")
+    goal_target, goal_text = resolve_goal(args, osm_map.frame)
+    origin_target = parse_target(args.origin, "--from")
     origin = snap_target(road_graph, osm_map, origin_target, args.max_snap, "origin")
     goal = snap_target(road_graph, osm_map, goal_target, args.max_snap, "goal")
     path = road_graph.path_between(origin, goal)
     out_dir = Path(args.out)
     csv_path = write_path_csv(path, out_dir / "global_path.csv")
-    origin_text = args.origin if isinstance(origin_target, str) else _xy_text(origin_target)
+    origin_text = args.origin if isinstance(origin_target, str) else xy_text(origin_target)
     png_path = plot_map(
         osm_map, out_dir / "route.png", path=path, title=f"{origin_text} -> {goal_text}"
     )
@@ -85,7 +90,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _goal(args: argparse.Namespace, frame) -> tuple[str | tuple[float, float], str]:
+def resolve_goal(args: argparse.Namespace, frame) -> tuple[str | tuple[float, float], str]:
     """The goal as snap_target takes it and as printed."""
     if args.to_lon is not None and args.to_lat is None:
         raise InputError("--to-lon: only with --to-lat")
@@ -93,7 +98,7 @@ def _goal(args: argparse.Namespace, frame) -> tuple[str | tuple[float, float], s
         return args.to, args.to
     if args.to_xy is not None:
         xy = _xy(args.to_xy, "--to-xy")
-        return xy, _xy_text(xy)
+        return xy, xy_text(xy)
     if args.to_lon is None:
         raise InputError("--to-lon: required with --to-lat")
     for name, value, limit in (("--to-lat", args.to_lat, 90.0), ("--to-lon", args.to_lon, 180.0)):
@@ -103,7 +108,7 @@ def _goal(args: argparse.Namespace, frame) -> tuple[str | tuple[float, float], s
     return (float(x), float(y)), f"({args.to_lat:.6f}, {args.to_lon:.6f})"
 
 
-def _target(text: str, name: str) -> str | tuple[float, float]:
+def parse_target(text: str, name: str) -> str | tuple[float, float]:
     """A building name, or local (x, y) metres when `text` looks like numbers X,Y."""
     if "," in text:
         return _xy(text, name)
@@ -125,5 +130,5 @@ def _xy(text: str, name: str) -> tuple[float, float]:
     return values[0], values[1]
 
 
-def _xy_text(xy: tuple[float, float]) -> str:
+def xy_text(xy: tuple[float, float]) -> str:
     return f"({xy[0]:.1f}, {xy[1]:.1f}) m"

@@ -228,3 +228,19 @@ def load_route(
         points = recover_route(points, position)
     latitudes, longitudes = frame.to_latlon(points[:, 0], points[:, 1])
     return Route(points, np.atleast_1d(latitudes), np.atleast_1d(longitudes))
+
+
+def interpolate_route(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every `spacing` m along the polyline (first and last kept): for planned paths,
+    whose vertices can be tens of metres apart, unlike a 10 Hz recording."""
+    points = np.asarray(points, dtype=float)
+    if spacing <= 0 or len(points) < 2:
+        return points.copy()
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    if along[-1] == 0.0:
+        return points[:1].copy()
+    count = max(1, int(np.ceil(along[-1] / spacing)))
+    stations = np.linspace(0.0, along[-1], count + 1)
+    return np.column_stack(
+        [np.interp(stations, along, points[:, 0]), np.interp(stations, along, points[:, 1])]
+    )

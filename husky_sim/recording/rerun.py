@@ -18,6 +18,7 @@ from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, GeomSemantics
 GEOM = mujoco.mjtGeom
 CLOUD_PERIOD_S = 2.0
 CLOUD_STRIDE = 4
+IMU_PERIOD_S = 0.05  # IMU series logged at 20 Hz: 7 channels at 100 Hz would dominate logging
 # FixStatus order: NO_FIX grey, SPS red, DGPS orange, RTK float yellow, RTK fixed green
 _FIX_COLORS = {
     0: (128, 128, 128),
@@ -46,13 +47,26 @@ class RerunRecorder:
             self._stream.save(str(path))
         self._driven: list[tuple[float, float, float]] = []
         self._next_cloud = 0.0
+        self._next_imu = 0.0
+        self._time = 0.0
+        self._series: dict[str, tuple[list[float], list[float]]] = {}
         self._lidar_mount = np.array([0.2, 0.0, 0.7])
 
     def set_time(self, t: float, tick: int) -> None:
         """Select the timelines for the next log calls."""
         if self.enabled:
+            self._time = t
             self._stream.set_time("sim_time", duration=t)
             self._stream.set_time("tick", sequence=tick)
+
+    def log_scalar(self, entity_path: str, value: float, t: float | None = None) -> None:
+        """A time-series sample at `t` (default: the current sim_time). Series are buffered and
+        sent as columns when the recording closes: one call instead of one per sample."""
+        if not self.enabled:
+            return
+        times, values = self._series.setdefault(entity_path, ([], []))
+        times.append(self._time if t is None else t)
+        values.append(float(value))
 
     def log(self, entity_path: str, entity, static: bool = False) -> None:
         """Log any rerun archetype (other modules add their own streams through this)."""
@@ -184,6 +198,31 @@ class RerunRecorder:
             static=True,
         )
 
+    def log_osm(self, osm_map) -> None:
+        """The road graph (map view and 3D) and building footprints (3D outlines), static."""
+        if not self.enabled:
+            return
+        roads = [road.latlon for road in osm_map.roads]
+        self.log(
+            "map/roads", rr.GeoLineStrings(lat_lon=roads, colors=[[120, 120, 120]]), static=True
+        )
+        lines = [
+            np.column_stack([road.points, np.full(len(road.points), 0.05)])
+            for road in osm_map.roads
+        ]
+        self.log("world/map/roads", rr.LineStrips3D(lines, colors=[[110, 110, 110]]), static=True)
+        outlines = []
+        for building in osm_map.buildings:
+            ring = np.vstack([building.footprint, building.footprint[:1]])
+            outlines.append(np.column_stack([ring, np.full(len(ring), building.height_m)]))
+        if outlines:
+            names = [building.name or "" for building in osm_map.buildings]
+            self.log(
+                "world/map/buildings",
+                rr.LineStrips3D(outlines, colors=[[200, 120, 90]], labels=names),
+                static=True,
+            )
+
     def log_fix(self, fix) -> None:
         """A GNSS fix: a map point (lat/lon) and a local point, coloured by fix status."""
         if not self.enabled or not np.isfinite(fix.latitude):
@@ -202,11 +241,15 @@ class RerunRecorder:
         if name == "gnss":
             self.log_fix(measurement)
         elif name == "imu":
+            if measurement.stamp < self._next_imu - 1e-9:
+                return
+            self._next_imu = measurement.stamp + IMU_PERIOD_S
+            stamp = measurement.stamp
             for axis, value in zip("xyz", measurement.angular_velocity, strict=True):
-                self.log(f"plots/imu/angular_velocity/{axis}", rr.Scalars(float(value)))
+                self.log_scalar(f"plots/imu/angular_velocity/{axis}", value, stamp)
             for axis, value in zip("xyz", measurement.linear_acceleration, strict=True):
-                self.log(f"plots/imu/linear_acceleration/{axis}", rr.Scalars(float(value)))
-            self.log("plots/imu/yaw", rr.Scalars(float(measurement.roll_pitch_yaw()[2])))
+                self.log_scalar(f"plots/imu/linear_acceleration/{axis}", value, stamp)
+            self.log_scalar("plots/imu/yaw", measurement.roll_pitch_yaw()[2], stamp)
         elif name == "lidar":
             self.log_cloud(measurement)
         elif name == "camera":
@@ -242,8 +285,8 @@ class RerunRecorder:
 
     def log_command(self, v: float, w: float) -> None:
         """Commanded linear and angular velocity as time series."""
-        self.log("plots/v_cmd", rr.Scalars(v))
-        self.log("plots/w_cmd", rr.Scalars(w))
+        self.log_scalar("plots/v_cmd", v)
+        self.log_scalar("plots/w_cmd", w)
 
     def close(self) -> None:
         """Write the full driven path and flush the file."""
@@ -251,6 +294,13 @@ class RerunRecorder:
             return
         if self._driven:
             self.log("world/path/driven", rr.LineStrips3D([self._driven], colors=[[30, 120, 255]]))
+        for entity_path, (times, values) in self._series.items():
+            self._stream.send_columns(
+                entity_path,
+                indexes=[rr.TimeColumn("sim_time", duration=times)],
+                columns=rr.Scalars.columns(scalars=values),
+            )
+        self._series = {}
         self._stream.flush()
         self._stream.disconnect()
 

@@ -185,11 +185,13 @@ class Gnss:
         return float(np.mean(blocked))
 
     def _advance(self, time: float) -> None:
-        """Step the Gauss-Markov states to `time` (drawn stationary on the first fix)."""
+        """Step the Gauss-Markov states to `time` (drawn stationary, and the receiver converged,
+        on the first fix and when time runs backwards after a simulation reset)."""
         config = self.config
-        if self._last_time is None or time < self._last_time:
+        if self._last_time is None or time < self._last_time:  # first fix, or a reset
             self._correlated = self.rng.standard_normal(3)
             self._multipath = self.rng.standard_normal(3)
+            self._clear_since = -math.inf
         else:
             elapsed = time - self._last_time
             states = (

@@ -1,0 +1,170 @@
+"""`husky-sim goto`: name a destination; the robot plans over the OSM roads and drives there.
+
+The robot is placed at the origin (a building's road access point or local X,Y). Once its first
+GNSS fix arrives it plans from that fix (Dijkstra over the road graph, snapped to the nearest
+road edge), resamples the path to waypoints and follows them with the configured controller —
+the thesis' Rviz clicked-point flow without the click.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from husky_sim.errors import InputError
+from husky_sim.geo import LocalFrame
+from husky_sim.navigation.mission import run_mission
+from husky_sim.navigation.mission_config import MissionConfig
+from husky_sim.planning.osm import OsmMap, load_osm
+from husky_sim.planning.plan_cli import add_goal_arguments, parse_target, resolve_goal, xy_text
+from husky_sim.planning.roadgraph import (
+    GlobalPath,
+    RoadGraph,
+    RoadGraphConfig,
+    build_road_graph,
+    snap_target,
+    write_path_csv,
+)
+from husky_sim.planning.routes import Route, interpolate_route
+from husky_sim.recording.map_plot import plot_map
+from husky_sim.recording.metrics import write_metrics
+from husky_sim.scenario import ScenarioConfig
+from husky_sim.sensors.lidar import LidarConfig
+from husky_sim.sensors.suite import SensorsConfig
+from husky_sim.sim.simulation import StartPose
+from husky_sim.sim.world_config import WorldConfig, load_world
+
+DEFAULT_WORLD = Path("worlds") / "campus" / "campus.yaml"
+SAMPLING_DISTANCE_M = 2.0  # waypoint spacing along the planned path
+PRECISION_M = 0.5
+PLANNING_SPEED_M_S = 0.15  # for the time budget: the Lyapunov band averages ~0.2 m/s
+
+
+@dataclass(frozen=True)
+class CampusMap:
+    """The world's OSM map and its road graph."""
+
+    world: WorldConfig
+    osm: OsmMap
+    roads: RoadGraph
+
+
+def load_campus(world_path: str | Path) -> CampusMap:
+    """A world YAML that names an OSM extract, with its parsed map and road graph."""
+    world = load_world(world_path)
+    if not world.osm:
+        raise InputError(f"{world_path}: osm: this world has no OSM extract to plan over")
+    frame = LocalFrame(world.reference.latitude, world.reference.longitude)
+    osm_map = load_osm(Path(world.base_dir) / world.osm, frame)
+    return CampusMap(world, osm_map, build_road_graph(osm_map))
+
+
+def plan_path(campus: CampusMap, origin, goal, max_snap: float) -> GlobalPath:
+    """Dijkstra from origin to goal (building names or local (x, y) metres)."""
+    start = snap_target(campus.roads, campus.osm, origin, max_snap, "origin")
+    end = snap_target(campus.roads, campus.osm, goal, max_snap, "goal")
+    return campus.roads.path_between(start, end)
+
+
+def goto_scenario(campus: CampusMap, origin, goal, max_snap: float, seed: int) -> ScenarioConfig:
+    """Where the robot starts (on the road at the origin, facing along the path) and the budget."""
+    preview = plan_path(campus, origin, goal, max_snap)
+    if preview.length_m < PRECISION_M:
+        raise InputError("goal: the goal is where the robot already is (path shorter than 0.5 m)")
+    first, second = preview.points_xy[0], preview.points_xy[min(1, len(preview.points_xy) - 1)]
+    yaw = math.atan2(second[1] - first[1], second[0] - first[0])
+    duration = 120.0 + preview.length_m / PLANNING_SPEED_M_S
+    return ScenarioConfig(
+        name="goto",
+        seed=seed,
+        duration=duration,
+        world=campus.world,
+        start=StartPose(float(first[0]), float(first[1]), yaw),
+        mission=MissionConfig(precision=PRECISION_M, stuck_time_s=30.0),
+        sensors=SensorsConfig(lidar=LidarConfig(enabled=False)),
+    )
+
+
+def add_goto_parser(verbs) -> argparse.ArgumentParser:
+    """Register `goto` on the CLI's subparsers."""
+    goto = verbs.add_parser(
+        "goto", help="plan over the OSM roads from the GNSS fix and drive there"
+    )
+    goto.add_argument(
+        "--world",
+        default=str(DEFAULT_WORLD),
+        help=f"world YAML with an OSM extract (default {DEFAULT_WORLD})",
+    )
+    add_goal_arguments(goto)
+    goto.add_argument(
+        "--max-snap",
+        type=float,
+        default=RoadGraphConfig().max_snap_distance_m,
+        help="farthest start/goal from a road (m)",
+    )
+    goto.add_argument("--out", help="output folder (default runs/goto-<seed>/)")
+    goto.add_argument("--seed", type=int, default=0, help="noise seed")
+    goto.add_argument("--no-record", action="store_true", help="do not write run.rrd")
+    return goto
+
+
+def run_goto(
+    campus: CampusMap,
+    origin,
+    goal,
+    out_dir: Path,
+    seed: int = 0,
+    record: bool = True,
+    max_snap: float = RoadGraphConfig().max_snap_distance_m,
+):
+    """Drive from origin to goal; writes the run outputs plus global_path.csv and route.png."""
+    scenario = goto_scenario(campus, origin, goal, max_snap, seed)
+    planned: list[GlobalPath] = []
+
+    def route_from_fix(x: float, y: float) -> Route:
+        path = plan_path(campus, (x, y), goal, max_snap)
+        planned.append(path)
+        waypoints = interpolate_route(path.points_xy, SAMPLING_DISTANCE_M)
+        latitudes, longitudes = campus.osm.frame.to_latlon(waypoints[:, 0], waypoints[:, 1])
+        return Route(waypoints[1:], np.asarray(latitudes)[1:], np.asarray(longitudes)[1:])
+
+    result = run_mission(
+        scenario,
+        out_dir,
+        record=record,
+        route_from_fix=route_from_fix,
+        log_static=lambda recorder: recorder.log_osm(campus.osm),
+    )
+    if planned:
+        write_path_csv(planned[0], out_dir / "global_path.csv")
+        track = np.loadtxt(out_dir / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2))
+        plot_map(
+            campus.osm,
+            out_dir / "route.png",
+            path=planned[0],
+            track_xy=track,
+            title=f"goto: planned {planned[0].length_m:.0f} m, driven track",
+        )
+        result.metrics["global_path_length_m"] = planned[0].length_m
+        write_metrics(out_dir / "metrics.json", result.metrics)
+    return result
+
+
+def cmd_goto(args: argparse.Namespace):
+    """Parse the goal options and run; returns the RunResult for the CLI's summary."""
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if not (math.isfinite(args.max_snap) and args.max_snap > 0):
+        raise InputError(f"--max-snap: expected a positive number of metres, got {args.max_snap}")
+    campus = load_campus(args.world)
+    goal, goal_text = resolve_goal(args, campus.osm.frame)
+    origin = parse_target(args.origin, "--from")
+    out_dir = Path(args.out) if args.out else Path("runs") / f"goto-{args.seed}"
+    origin_text = args.origin if isinstance(origin, str) else xy_text(origin)
+    print(f"goto            {origin_text} -> {goal_text}")
+    result = run_goto(campus, origin, goal, out_dir, args.seed, not args.no_record, args.max_snap)
+    return result
