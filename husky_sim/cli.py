@@ -18,7 +18,7 @@ from pathlib import Path
 from husky_sim.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
-EXPERIMENTS = ("controllers", "route", "campus")
+EXPERIMENTS = ("controllers", "route", "campus", "obstacles")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--modes", default="kinematic,physics", help="controllers: kinematic and/or physics"
     )
     experiment.add_argument("--seed", type=int, default=0, help="noise seed")
+    experiment.add_argument("--seeds", type=int, default=1, help="obstacles: seeded variants")
 
     from husky_sim.planning.plan_cli import add_plan_parser
 
@@ -144,6 +145,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     scenario = _seeded(load_scenario(args.scenario or DEFAULT_SCENARIO), args.seed)
     out_dir, record = _out_dir(args, scenario), not args.no_record
+    if scenario.navigator is not None:
+        from husky_sim.navigation.navigator import run_navigation
+
+        return _report(run_navigation(scenario, out_dir, record=record, keep_clouds=10**6)[0])
     if scenario.mission is not None:
         from husky_sim.navigation.mission import run_mission
 
@@ -318,6 +323,13 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         from husky_sim.experiments.route import run_route_experiment
 
         metrics = run_route_experiment(out, seed=args.seed)
+        passed = all(row["success"] for row in metrics["rows"])
+    elif args.name == "obstacles":
+        from husky_sim.experiments.obstacles import run_obstacles_experiment
+
+        if args.seeds < 1:
+            raise InputError(f"--seeds: expected a positive integer, got {args.seeds}")
+        metrics = run_obstacles_experiment(out, seeds=args.seeds)
         passed = all(row["success"] for row in metrics["rows"])
     else:
         from husky_sim.experiments.campus import run_campus_experiment

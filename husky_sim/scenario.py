@@ -12,7 +12,7 @@ from husky_sim.config import constrained, from_mapping, load_yaml
 from husky_sim.control.controllers import ControllerConfig
 from husky_sim.control.heading import HeadingConfig
 from husky_sim.errors import InputError
-from husky_sim.navigation.mission_config import MissionConfig
+from husky_sim.navigation.mission_config import MissionConfig, NavigatorConfig
 from husky_sim.sensors.suite import SensorsConfig
 from husky_sim.sim.husky import DriveConfig
 from husky_sim.sim.simulation import SimulationConfig, StartPose
@@ -40,6 +40,7 @@ class ScenarioConfig:
     start: StartPose = StartPose()
     commands: tuple[tuple[float, ...], ...] = ()
     mission: MissionConfig | None = None
+    navigator: NavigatorConfig | None = None  # with a mission: plan around obstacles (Fig 8.6)
     controller: ControllerConfig = ControllerConfig()
     heading: HeadingConfig = HeadingConfig()
     sensors: SensorsConfig = SensorsConfig()
@@ -56,6 +57,8 @@ class ScenarioConfig:
                     f"got {row[0]:g}"
                 )
             previous = row[0]
+        if self.navigator is not None and self.mission is None:
+            raise InputError("navigator: needs a mission (the waypoints to navigate between)")
         if self.mission is not None and self.commands:
             raise InputError("commands: expected either a mission or open-loop commands, not both")
         if abs(self.controller.control_period - self.simulation.control_period) > 1e-9:

@@ -52,12 +52,22 @@ class HeadingConfig:
 
 
 class HeadingEstimator(Protocol):
-    """Yaw (rad, ENU) from the GNSS position (m) and, where available, IMU yaw and yaw rate."""
+    """Yaw (rad, ENU) from the GNSS position (m) and, where available, IMU yaw and yaw rate.
+
+    position_std: the fix's horizontal 1-sigma (m) when known (from its covariance); a course is
+    only taken over a chord several times longer, so a degraded fix does not steer the heading.
+    """
 
     def reset(self, initial_yaw: float = 0.0) -> None: ...
 
     def update(
-        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+        self,
+        t: float,
+        x: float,
+        y: float,
+        imu_yaw: float | None,
+        imu_yaw_rate: float | None,
+        position_std: float | None = None,
     ) -> float: ...
 
 
@@ -73,12 +83,18 @@ class GnssHeading:
         self._anchor: tuple[float, float] | None = None
 
     def update(
-        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+        self,
+        t: float,
+        x: float,
+        y: float,
+        imu_yaw: float | None,
+        imu_yaw_rate: float | None,
+        position_std: float | None = None,
     ) -> float:
         if self._anchor is None:
             self._anchor = (x, y)
         dx, dy = x - self._anchor[0], y - self._anchor[1]
-        if math.hypot(dx, dy) > self.min_displacement:
+        if math.hypot(dx, dy) > _min_chord(self.min_displacement, position_std):
             self.yaw = wrap_angle(math.atan2(dy, dx))
             self._anchor = (x, y)
         return self.yaw
@@ -94,11 +110,30 @@ class ImuHeading:
         self.yaw = wrap_angle(initial_yaw)
 
     def update(
-        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+        self,
+        t: float,
+        x: float,
+        y: float,
+        imu_yaw: float | None,
+        imu_yaw_rate: float | None,
+        position_std: float | None = None,
     ) -> float:
         if imu_yaw is not None:
             self.yaw = wrap_angle(imu_yaw)
         return self.yaw
+
+
+MAX_ANCHOR_AGE_S = 2.0
+CHORD_SIGMAS = 10.0  # a course needs a chord of at least this many fix sigmas (~0.1 rad)
+
+
+def _min_chord(min_displacement: float, position_std: float | None) -> float:
+    """The shortest chord (m) worth a course for a fix of `position_std` (m, 1 sigma)."""
+    return (
+        min_displacement
+        if position_std is None
+        else max(min_displacement, CHORD_SIGMAS * position_std)
+    )  # s: the longest chord time the fused filter turns into a course
 
 
 class FusedHeading:
@@ -119,7 +154,13 @@ class FusedHeading:
         return float(self.state[0])
 
     def update(
-        self, t: float, x: float, y: float, imu_yaw: float | None, imu_yaw_rate: float | None
+        self,
+        t: float,
+        x: float,
+        y: float,
+        imu_yaw: float | None,
+        imu_yaw_rate: float | None,
+        position_std: float | None = None,
     ) -> float:
         if self._time is not None and t > self._time:
             self._predict(t - self._time, imu_yaw_rate)
@@ -129,9 +170,14 @@ class FusedHeading:
             return self.yaw
         anchor_time, anchor_x, anchor_y, anchor_yaw = self._anchor
         chord = math.hypot(x - anchor_x, y - anchor_y)
-        if chord > self.config.min_displacement:
+        if chord > _min_chord(self.config.min_displacement, position_std):
             course = math.atan2(y - anchor_y, x - anchor_x)
-            self._correct(course, chord, anchor_yaw, 0.5 * (t - anchor_time))
+            std = self.config.position_std if position_std is None else max(position_std, 1e-3)
+            self._correct(course, chord, anchor_yaw, 0.5 * (t - anchor_time), std)
+            self._anchor = (t, x, y, self.yaw)
+        elif t - anchor_time > MAX_ANCHOR_AGE_S:
+            # Standing (or creeping): a chord spanning a stop and a turn would break the
+            # steady-turn model of `_correct`; start the chord afresh, trusting the gyro meanwhile.
             self._anchor = (t, x, y, self.yaw)
         return self.yaw
 
@@ -146,11 +192,13 @@ class FusedHeading:
         noise = np.diag([rate_variance, config.bias_walk_std**2 * dt])
         self.covariance = transition @ self.covariance @ transition.T + noise
 
-    def _correct(self, course: float, chord: float, anchor_yaw: float, half_span: float) -> None:
+    def _correct(
+        self, course: float, chord: float, anchor_yaw: float, half_span: float, std: float
+    ) -> None:
         # Expected course: the yaw halfway along the chord, assuming a steady turn since the anchor.
         expected = wrap_angle(self.yaw - 0.5 * wrap_angle(self.yaw - anchor_yaw))
         observation = np.array([1.0, half_span])
-        variance = 2.0 * self.config.position_std**2 / (chord * chord)
+        variance = 2.0 * std**2 / (chord * chord)
         innovation_variance = float(observation @ self.covariance @ observation) + variance
         gain = self.covariance @ observation / innovation_variance
         self.state = self.state + gain * wrap_angle(course - expected)

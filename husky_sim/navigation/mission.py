@@ -24,6 +24,7 @@ from husky_sim.control.heading import make_heading_estimator
 from husky_sim.control.tracking import CrossTrackStatistics, WaypointTracker
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission_config import MissionConfig
+from husky_sim.navigation.open_loop import RunResult, base_metrics, log_tick
 from husky_sim.planning.routes import Route, load_route
 from husky_sim.recording.metrics import TrajectoryLog, write_metrics
 from husky_sim.recording.rerun import RerunRecorder
@@ -104,13 +105,19 @@ class WaypointMission:
         imu_yaw = float(imu.roll_pitch_yaw()[2]) if imu is not None else None
         imu_rate = float(imu.angular_velocity[2]) if imu is not None else None
         # The estimator's GNSS course is the antenna's: the same as the body's on a rigid robot.
-        yaw = self.heading.update(fix.stamp, fix.x, fix.y, imu_yaw, imu_rate)
+        horizontal_std = math.sqrt(
+            0.5 * (fix.position_covariance[0, 0] + fix.position_covariance[1, 1])
+        )
+        yaw = self.heading.update(fix.stamp, fix.x, fix.y, imu_yaw, imu_rate, horizontal_std)
         cos, sin = math.cos(yaw), math.sin(yaw)
         arm_x, arm_y = self._lever_arm
         self.estimate.x = fix.x - (cos * arm_x - sin * arm_y)
         self.estimate.y = fix.y - (sin * arm_x + cos * arm_y)
         self.estimate.yaw = yaw
         self.estimate.fix_time = fix.stamp
+
+    def _on_measurement(self, name: str, measurement) -> None:
+        """Subclasses take the measurements they need (the navigator keeps the LiDAR sweep)."""
 
     def _command(self) -> Twist:
         estimate = self.estimate
@@ -147,6 +154,7 @@ class WaypointMission:
                     self._on_fix(measurement)
                 elif name == "imu":
                     self.estimate.imu = measurement
+                self._on_measurement(name, measurement)
                 self.recorder.log_measurement(name, measurement)
             previous, truth = truth, sim.ground_truth()
             distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
@@ -181,26 +189,19 @@ class WaypointMission:
             self.statistics.add(xte)
             index = min(self.tracker.target_index, len(self.route.waypoints) - 1)
         estimate = self.estimate
-        self.trajectory.append(
-            t=truth.t,
-            x=truth.x,
-            y=truth.y,
-            yaw=truth.yaw,
-            lat=truth.latitude,
-            lon=truth.longitude,
-            v_cmd=command.v,
-            w_cmd=command.w,
+        log_tick(
+            self.recorder,
+            self.trajectory,
+            self.sim,
+            truth,
+            command,
+            tick,
             xte=xte,
             target_index=index,
             est_x=estimate.x,
             est_y=estimate.y,
             est_yaw=estimate.yaw,
-            v=truth.v,
-            w=truth.w,
         )
-        self.recorder.set_time(truth.t, tick)
-        self.recorder.log_pose(truth.x, truth.y, truth.z, self.sim.data.qpos[3:7])
-        self.recorder.log_command(command.v, command.w)
         self.recorder.log_scalar("plots/xte", xte)
 
 
@@ -227,18 +228,20 @@ def run_mission(
     record: bool = True,
     route_from_fix: Callable[[float, float], Route] | None = None,
     log_static: Callable[[RerunRecorder], None] | None = None,
+    make_mission: Callable[..., WaypointMission] | None = None,
 ):
     """Build the world, run the scenario's waypoint mission, write the outputs.
 
     log_static: adds the caller's own static content (e.g. the road map) to the recording."""
-    from husky_sim.navigation.open_loop import RunResult, base_metrics
-
     wall_start = time.perf_counter()
     sim = Simulation(
         build_world(scenario.world), scenario.simulation, scenario.drive, scenario.start
     )
     recorder = RerunRecorder(None, "")  # replaced once the mission validated its route
-    mission = WaypointMission(scenario, sim, recorder, route_from_fix)
+    if make_mission is None:
+        mission = WaypointMission(scenario, sim, recorder, route_from_fix)
+    else:
+        mission = make_mission(scenario, sim, recorder)
     out_dir.mkdir(parents=True, exist_ok=True)
     mission.recorder = RerunRecorder(
         out_dir / "run.rrd" if record else None, f"{scenario.name}-{scenario.seed}"
@@ -251,6 +254,8 @@ def run_mission(
         mission.recorder.log_route(route.waypoints, route.latitudes, route.longitudes)
     mission.recorder.set_lidar_mount(sim.model.site("lidar").pos)
     outcome = mission.run()
+    if hasattr(mission, "summary"):
+        outcome.update(mission.summary())
     wall = time.perf_counter() - wall_start
     metrics = base_metrics(scenario)
     metrics.update(outcome)

@@ -5,7 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from husky_sim.config import constrained
+from husky_sim.planning.blind_zone import BlindZoneConfig
 from husky_sim.planning.routes import RouteConfig
+from husky_sim.planning.rrt import RrtConfig
+from husky_sim.planning.smoothing import SmoothingConfig
 
 
 @dataclass(frozen=True)
@@ -23,3 +26,23 @@ class MissionConfig:
     stuck_time_s: float = constrained(20.0, positive=True)
     stuck_distance_m: float = constrained(0.3, positive=True)
     fix_timeout_s: float = constrained(0.5, positive=True)
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    """The `navigator` section (thesis parameters by default: epsilon 0.4 m, 1000 nodes)."""
+
+    mode: str = constrained("stop_and_plan", choices=("stop_and_plan", "continuous"))
+    classifier: str = constrained("cnn", choices=("cnn", "geometric", "ground_truth"))
+    model: str = ""  # CNN checkpoint; empty: the shipped assets/models/traversability.pt
+    rrt: RrtConfig = RrtConfig()
+    smoothing: SmoothingConfig = SmoothingConfig()
+    blind_zone: BlindZoneConfig = BlindZoneConfig()
+    crop_radius_m: float = constrained(20.0, positive=True)  # cloud kept around the robot
+    lidar_height_m: float = constrained(0.70, positive=True)  # the thesis' z offset
+    path_spacing_m: float = constrained(0.8, positive=True)  # tracked points along a local path
+    path_precision_m: float = constrained(0.35, positive=True)
+    trim_unreached_m: float = constrained(1.0, nonnegative=True)  # dropped from case-2 paths
+    max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
+    planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
+    replan_period_s: float = constrained(2.0, positive=True)  # continuous mode

@@ -81,7 +81,7 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
     for tick in tqdm(range(ticks), desc=scenario.name, unit="tick", leave=False, disable=None):
         v, w = command_at(scenario.commands, sim.time)
         command = sim.drive.clip(Twist(v, w))
-        _log_tick(recorder, trajectory, sim, truth, command, tick)
+        log_tick(recorder, trajectory, sim, truth, command, tick)
         for name, measurement in sim.step(command):
             recorder.log_measurement(name, measurement)
         previous, truth = truth, sim.ground_truth()
@@ -90,7 +90,7 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
             event = sim.collisions[0]
             reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
             break
-    _log_tick(recorder, trajectory, sim, truth, sim.drive.current, ticks)
+    log_tick(recorder, trajectory, sim, truth, sim.drive.current, ticks)
     wall = time.perf_counter() - wall_start
     metrics.update(
         success=not sim.collisions,
@@ -109,7 +109,18 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
     return RunResult(metrics, out_dir)
 
 
-def _log_tick(recorder, trajectory, sim: Simulation, truth, command: Twist, tick: int) -> None:
+def log_tick(
+    recorder: RerunRecorder,
+    trajectory: TrajectoryLog,
+    sim: Simulation,
+    truth,
+    command: Twist,
+    tick: int,
+    **believed,
+) -> None:
+    """One control tick: a trajectory row (truth, command, and what the robot believed, given
+    as extra columns: xte, target_index, est_x, ...) and the pose and command in the recording."""
+    believed.setdefault("target_index", -1)
     trajectory.append(
         t=truth.t,
         x=truth.x,
@@ -119,9 +130,9 @@ def _log_tick(recorder, trajectory, sim: Simulation, truth, command: Twist, tick
         lon=truth.longitude,
         v_cmd=command.v,
         w_cmd=command.w,
-        target_index=-1,
         v=truth.v,
         w=truth.w,
+        **believed,
     )
     recorder.set_time(truth.t, tick)
     recorder.log_pose(truth.x, truth.y, truth.z, sim.data.qpos[3:7])

@@ -283,6 +283,11 @@ class RerunRecorder:
         """The LiDAR's fixed offset in the robot frame (m), for world/husky/lidar."""
         self._lidar_mount = np.asarray(translation, dtype=float)
 
+    def log_text(self, text: str) -> None:
+        """A text event (navigator state changes) on the current timelines."""
+        if self.enabled:
+            self.log("events", rr.TextLog(text))
+
     def log_command(self, v: float, w: float) -> None:
         """Commanded linear and angular velocity as time series."""
         self.log_scalar("plots/v_cmd", v)

@@ -1,0 +1,197 @@
+"""Experiment `obstacles` (thesis Figs 8.8-8.11): the 12-waypoint loop through the obstacle course.
+
+Both navigator modes (stop_and_plan, continuous), optionally over several seeds. Reports
+waypoints reached/skipped, the three cases' counts, collisions, time, plan and classify times,
+XTE to the global route; figures of a classified cloud with its goal, an RRT tree with its path,
+a detour, a not-reached-then-replanned plan, and the driven loop over the world map.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
+from husky_sim.recording.metrics import atomic_write_text, write_metrics
+from husky_sim.scenario import WORLDS_DIR, load_scenario
+
+SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"
+MODES = ("stop_and_plan", "continuous")
+
+
+def run_obstacles_experiment(out_dir: Path, seeds: int = 1, modes=MODES) -> dict:
+    """Run every mode x seed; write table.md/table.csv/metrics.json and the figures."""
+    out_dir = Path(out_dir)
+    base = load_scenario(SCENARIO)
+    rows = []
+    for mode in modes:
+        for seed in range(seeds):
+            scenario = replace(base, seed=seed, navigator=replace(base.navigator, mode=mode))
+            folder = out_dir / f"{mode}-seed{seed}"
+            result, navigator = run_navigation(scenario, folder, record=False, keep_clouds=60)
+            metrics = result.metrics
+            rows.append(_row(mode, seed, metrics))
+            if seed == 0:
+                _figures(navigator, folder, out_dir, mode)
+    _write_tables(rows, out_dir)
+    success = {
+        mode: float(np.mean([r["success"] for r in rows if r["mode"] == mode])) for mode in modes
+    }
+    metrics = {"experiment": "obstacles", "seeds": seeds, "rows": rows, "success_rate": success}
+    write_metrics(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+def _row(mode: str, seed: int, metrics: dict) -> dict:
+    cases = metrics.get("cases", {})
+    return {
+        "mode": mode,
+        "seed": seed,
+        "success": bool(metrics["success"]),
+        "reason": metrics["reason"],
+        "waypoints": f"{metrics['waypoints_reached']}/{metrics['waypoints_total']}",
+        "skipped": metrics["waypoints_skipped"],
+        "reached": cases.get("reached", 0),
+        "not_reached": cases.get("not_reached", 0),
+        "unreachable": cases.get("unreachable", 0),
+        "collisions": metrics["collisions"],
+        "time_s": round(metrics["sim_time_s"], 1),
+        "plan_ms_median": _ms(metrics.get("plan_time_median_s")),
+        "classify_ms_median": _ms(metrics.get("classify_time_median_s")),
+        "xte_mean_m": None if metrics["xte_mean_m"] is None else round(metrics["xte_mean_m"], 3),
+    }
+
+
+def _ms(seconds: float | None) -> float | None:
+    return None if seconds is None else round(1000.0 * seconds, 1)
+
+
+def _write_tables(rows: list[dict], out_dir: Path) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out_dir / "table.csv", buffer.getvalue())
+    names = list(rows[0])
+    lines = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
+    lines += ["| " + " | ".join(str(row[name]) for name in names) + " |" for row in rows]
+    lines.append(
+        "| thesis (Gazebo, stop and plan) | - | yes | completed | 12/12 | - | - | - | - | 0 "
+        "| - | - | 1300 (classify + plan) | - |"
+    )
+    atomic_write_text(out_dir / "table.md", "\n".join(lines) + "\n")
+
+
+def _figures(navigator: Navigator, folder: Path, out_dir: Path, mode: str) -> None:
+    plans = [plan for plan in navigator.plans if plan.traversable is not None]
+    if not plans:
+        return
+    _plot_plan(
+        plans[0],
+        out_dir / f"{mode}_classified_cloud.png",
+        "classified cloud and goal (Fig 8.9a)",
+        tree=False,
+    )
+    _plot_plan(plans[0], out_dir / f"{mode}_rrt_tree.png", "RRT tree and smoothed path (Fig 8.9c)")
+    detours = [p for p in plans if p.case == "reached" and _detour_ratio(p) > 1.1]
+    if detours:
+        _plot_plan(
+            max(detours, key=_detour_ratio),
+            out_dir / f"{mode}_detour.png",
+            "detour around an obstacle (Fig 8.10)",
+        )
+    replans = [p for p in plans if p.case == "not_reached"]
+    if replans:
+        _plot_plan(
+            replans[0],
+            out_dir / f"{mode}_replan.png",
+            "goal not reached: nearest node, then re-plan (Fig 8.11)",
+        )
+    track = np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2))
+    _plot_loop(navigator, track, out_dir / f"{mode}_loop.png")
+
+
+def _detour_ratio(plan: PlanRecord) -> float:
+    length = float(np.sum(np.hypot(*np.diff(plan.path, axis=0).T))) if len(plan.path) > 1 else 0.0
+    straight = float(np.hypot(plan.goal[0] - plan.start[0], plan.goal[1] - plan.start[1]))
+    return length / straight if straight > 0 else 0.0
+
+
+def _plot_plan(plan: PlanRecord, out_path: Path, title: str, tree: bool = True) -> None:
+    figure = Figure(figsize=(7, 7), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot()
+    axes.scatter(
+        plan.traversable[::3, 0],
+        plan.traversable[::3, 1],
+        s=0.5,
+        c="tab:green",
+        label="traversable",
+    )
+    axes.scatter(
+        plan.obstacles[::2, 0], plan.obstacles[::2, 1], s=0.8, c="tab:red", label="obstacle"
+    )
+    if tree and plan.result is not None:
+        for (x0, y0), (x1, y1) in plan.result.tree.edges():
+            axes.plot([x0, x1], [y0, y1], color="tab:blue", lw=0.3)
+        axes.plot(
+            plan.path[:, 0], plan.path[:, 1], color="magenta", lw=2, label=f"path ({plan.case})"
+        )
+    axes.plot(*plan.start, "ko", label="robot")
+    axes.plot(*plan.goal, "r*", ms=14, label=f"waypoint {plan.waypoint + 1}")
+    axes.set_aspect("equal")
+    axes.set_xlim(plan.start[0] - 20, plan.start[0] + 20)
+    axes.set_ylim(plan.start[1] - 20, plan.start[1] + 20)
+    axes.legend(loc="upper right", fontsize=8, markerscale=4)
+    axes.set_title(f"{title}: {plan.nodes} nodes")
+    figure.savefig(out_path, dpi=110)
+
+
+def _plot_loop(navigator: Navigator, track: np.ndarray, out_path: Path) -> None:
+    figure = Figure(figsize=(8, 8), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot()
+    for obstacle in navigator.sim.world.obstacles:
+        radius = obstacle.footprint_radius if obstacle.type == "tree" else None
+        if radius is not None:
+            axes.add_patch(_circle((obstacle.x, obstacle.y), radius))
+        else:
+            axes.add_patch(_box(obstacle, axes))
+    route = navigator.route.waypoints
+    axes.plot(
+        *np.vstack([[navigator.scenario.start.x, navigator.scenario.start.y], route]).T,
+        "k--",
+        lw=0.8,
+        label="global route",
+    )
+    axes.plot(route[:, 0], route[:, 1], "ko", ms=5)
+    axes.plot(track[:, 0], track[:, 1], color="tab:blue", lw=1.2, label="driven")
+    axes.set_xlim(-30, 30)
+    axes.set_ylim(-30, 30)
+    axes.set_aspect("equal")
+    axes.legend(loc="upper right")
+    axes.set_title("obstacle course: the driven loop")
+    figure.savefig(out_path, dpi=110)
+
+
+def _circle(centre, radius):
+    from matplotlib.patches import Circle
+
+    return Circle(centre, radius, color="darkgreen", alpha=0.6)
+
+
+def _box(obstacle, axes):
+    from matplotlib.patches import Rectangle
+    from matplotlib.transforms import Affine2D
+
+    length, width, _ = obstacle.extents
+    patch = Rectangle((-length / 2, -width / 2), length, width, color="sienna", alpha=0.7)
+    placement = Affine2D().rotate(obstacle.yaw).translate(obstacle.x, obstacle.y)
+    patch.set_transform(placement + axes.transData)
+    return patch

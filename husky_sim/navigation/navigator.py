@@ -1,0 +1,307 @@
+"""The obstacle-avoiding navigator: the loop of the thesis' Fig 8.6 as an explicit state machine.
+
+For each global waypoint: take the latest GNSS estimate and LiDAR sweep, classify the cloud
+(traversable / obstacle), move it to the world frame with the *estimated* pose (GNSS position,
+estimated heading, LiDAR height), add the blind-zone rings, plan with RRT, then
+
+1. goal reached      -> follow the smoothed path;
+2. goal not reached  -> follow the path to the node nearest the goal, less its last metre, and
+                        re-plan to the same waypoint;
+3. goal unreachable  -> (goal inside an obstacle, or no progress after `max_attempts` plans)
+                        skip to the next waypoint.
+
+Modes: `stop_and_plan` (the thesis: the robot holds still while it classifies and plans; the
+simulated clock advances by `planning_time_s`, a fixed figure so that runs stay bit-for-bit
+reproducible, while the real compute time is measured and reported) and `continuous` (re-plan
+every `replan_period_s` while driving, stopping only when the path ahead becomes blocked).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from husky_sim.control.tracking import WaypointTracker
+from husky_sim.errors import InputError
+from husky_sim.navigation.mission import WaypointMission
+from husky_sim.navigation.mission_config import NavigatorConfig
+from husky_sim.planning.blind_zone import with_blind_zone
+from husky_sim.planning.rrt import RrtResult, build_cloud_map, plan_rrt_on_map
+from husky_sim.planning.smoothing import resample, smooth_path
+from husky_sim.types import Pose2D, Twist
+
+_PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
+
+
+class State(Enum):
+    WAIT_SENSORS = "wait_sensors"
+    PLAN = "plan"
+    FOLLOW = "follow"
+    PAUSE = "pause"  # stop_and_plan: holding still while the planning time elapses
+    DONE = "done"
+
+
+@dataclass
+class PlanRecord:
+    """One plan, kept for the metrics and the figures."""
+
+    t: float
+    waypoint: int
+    case: str  # reached | not_reached | unreachable
+    nodes: int
+    plan_time_s: float
+    classify_time_s: float
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    path: np.ndarray
+    result: RrtResult | None = None
+    traversable: np.ndarray | None = None
+    obstacles: np.ndarray | None = None
+
+
+@dataclass
+class _Progress:
+    waypoint: int = -1
+    attempts: int = 0
+    best_distance: float = math.inf
+
+
+class Navigator(WaypointMission):
+    """A waypoint mission whose legs are planned around obstacles from the LiDAR cloud."""
+
+    def __init__(self, scenario, sim, recorder, classifier, keep_clouds: int = 0) -> None:
+        super().__init__(scenario, sim, recorder)
+        if "lidar" not in self.suite.sensors:
+            raise InputError("sensors.lidar.enabled: the navigator needs the LiDAR")
+        self.config: NavigatorConfig = scenario.navigator
+        self.classifier = classifier
+        self.state = State.WAIT_SENSORS
+        self.cloud = None
+        self.local: WaypointTracker | None = None
+        self.plans: list[PlanRecord] = []
+        self.cases = {"reached": 0, "not_reached": 0, "unreachable": 0}
+        self.skipped = 0
+        self._progress = _Progress()
+        self._resume_at = 0.0
+        self._local_for = -1
+        self._next_replan = 0.0
+        self._keep_clouds = keep_clouds  # plans whose clouds are kept for figures
+        mount = sim.model.site("lidar").pos
+        self._mount = np.array([mount[0], mount[1]], dtype=float)
+        self.state_log: list[tuple[float, str]] = []
+
+    # --- measurements ---------------------------------------------------------------------
+    def _on_measurement(self, name: str, measurement) -> None:
+        if name == "lidar":
+            self.cloud = measurement
+
+    # --- the state machine -----------------------------------------------------------------
+    def _set_state(self, state: State, note: str = "") -> None:
+        if state != self.state:
+            self.state = state
+            self.state_log.append((self.sim.time, f"{state.value} {note}".strip()))
+            self.recorder.log_text(f"navigator: {state.value} {note}".strip())
+
+    def _command(self) -> Twist:
+        estimate = self.estimate
+        now = self.sim.time
+        if not estimate.valid(now, self.mission.fix_timeout_s) or self.cloud is None:
+            self._set_state(State.WAIT_SENSORS, "(no fresh GNSS fix or LiDAR sweep)")
+            return Twist(0.0, 0.0)
+        pose = Pose2D(estimate.x, estimate.y, estimate.yaw)
+        self.tracker.update(pose.x, pose.y)
+        if self.tracker.finished:
+            self._set_state(State.DONE)
+            return Twist(0.0, 0.0)
+        if self._local_for != self.tracker.target_index:
+            self.local = None  # the waypoint was reached: its local path is done
+        if self.state == State.PAUSE:
+            if now + 1e-9 < self._resume_at:
+                return Twist(0.0, 0.0)
+            self._set_state(State.FOLLOW)
+        replan = self.config.mode == "continuous" and now + 1e-9 >= self._next_replan
+        if self.local is not None:
+            self.local.update(pose.x, pose.y)
+            if self.local.finished:  # end of a not-reached path: plan again from here
+                self.local = None
+        if self.local is None or replan:
+            self._plan(pose)
+            if self.local is None or self.state == State.PAUSE:
+                return Twist(0.0, 0.0)
+        return self.controller.command(pose, self.local.target, self.sim.config.control_period)
+
+    def _plan(self, pose: Pose2D) -> None:
+        """Classify + plan toward the current waypoint; set the local path or skip the waypoint."""
+        index = self.tracker.target_index
+        goal = self.tracker.target
+        progress = self._progress
+        if progress.waypoint != index:
+            self._progress = progress = _Progress(waypoint=index)
+        distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+        if distance < progress.best_distance - 0.5:
+            progress.best_distance, progress.attempts = distance, 0
+        progress.attempts += 1
+        record = self._run_planner(pose, goal, index)
+        self.plans.append(record)
+        self._log_plan(record)
+        self.cases[record.case] += 1
+        self._next_replan = self.sim.time + self.config.replan_period_s
+        gave_up = progress.attempts > self.config.max_attempts
+        if record.case == "unreachable" or gave_up or len(record.path) < 2:
+            self._skip(
+                index,
+                "goal inside an obstacle"
+                if record.case == "unreachable"
+                else f"no progress after {progress.attempts} plans",
+            )
+            return
+        self.local = WaypointTracker(
+            record.path[1:],
+            (pose.x, pose.y),
+            self.config.path_precision_m,
+            advance_when_passed=True,
+        )
+        self._local_for = index
+        if self.config.mode == "stop_and_plan":
+            self._resume_at = self.sim.time + self.config.planning_time_s
+            self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
+        else:
+            self._set_state(State.FOLLOW, f"waypoint {index + 1} ({record.case})")
+
+    def _log_plan(self, record: PlanRecord) -> None:
+        """The plan in the recording: tree, smoothed path and goal (classified cloud: 1 in 4)."""
+        recorder = self.recorder
+        if not recorder.enabled:
+            return
+        import rerun as rr
+
+        if record.result is not None and len(record.result.tree.nodes) > 1:
+            edges = record.result.tree.edges()
+            lifted = np.concatenate([edges, np.full(edges.shape[:2] + (1,), 0.1)], axis=2)
+            recorder.log(
+                "world/plan/rrt/tree", rr.LineStrips3D(lifted, colors=[[150, 150, 255]], radii=0.01)
+            )
+        path = np.column_stack([record.path, np.full(len(record.path), 0.15)])
+        recorder.log(
+            "world/plan/rrt/path", rr.LineStrips3D([path], colors=[[255, 0, 200]], radii=0.04)
+        )
+        recorder.log(
+            "world/plan/goal", rr.Points3D([[*record.goal, 0.3]], radii=0.25, colors=[[255, 0, 0]])
+        )
+        if record.traversable is not None:
+            points = np.vstack([record.traversable[::4], record.obstacles[::4]])
+            colors = np.vstack(
+                [
+                    np.tile([60, 200, 60], (len(record.traversable[::4]), 1)),
+                    np.tile([220, 50, 50], (len(record.obstacles[::4]), 1)),
+                ]
+            )
+            recorder.log(
+                "world/plan/cloud", rr.Points3D(points, colors=colors.astype(np.uint8), radii=0.03)
+            )
+
+    def _skip(self, index: int, why: str) -> None:
+        self.tracker.target_index += 1
+        self.skipped += 1
+        self.local = None
+        self._set_state(State.PLAN, f"skipped waypoint {index + 1}: {why}")
+
+    def _run_planner(self, pose: Pose2D, goal: tuple[float, float], index: int) -> PlanRecord:
+        config = self.config
+        classification = self.classifier.classify(self.cloud)
+        world = self._to_world(self.cloud, pose)
+        near = np.hypot(world[:, 0] - pose.x, world[:, 1] - pose.y) <= config.crop_radius_m
+        usable = near & classification.valid
+        traversable = world[usable & classification.traversable_mask]
+        obstacles = world[usable & ~classification.traversable_mask]
+        start = (pose.x, pose.y)
+        traversable = with_blind_zone(traversable, np.array(start), config.blind_zone)
+        began = time.perf_counter()
+        rng = np.random.default_rng([self.scenario.seed, _PLAN_STREAM, len(self.plans)])
+        cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
+        result = plan_rrt_on_map(start, goal, cloud_map, rng, config.rrt)
+        if result.goal_collision:
+            case, path = "unreachable", np.array([start])
+        else:
+            case = "reached" if result.goal_reached else "not_reached"
+            path = result.path
+            if case == "not_reached":
+                path = _trim(path, config.trim_unreached_m)
+            if len(path) >= 2:
+                path = smooth_path(path, cloud_map, config.smoothing)
+                path = resample(path, config.path_spacing_m)
+        plan_time = time.perf_counter() - began
+        keep = len(self.plans) < self._keep_clouds
+        return PlanRecord(
+            t=self.sim.time,
+            waypoint=index,
+            case=case,
+            nodes=result.nodes_used,
+            plan_time_s=plan_time,
+            classify_time_s=classification.time_s,
+            start=start,
+            goal=goal,
+            path=path,
+            result=result if keep else None,
+            traversable=traversable if keep else None,
+            obstacles=obstacles if keep else None,
+        )
+
+    def _to_world(self, cloud, pose: Pose2D) -> np.ndarray:
+        """Sensor-frame points to the world with the estimated pose: T = [R(yaw) | (x, y, h)]."""
+        xyz = np.column_stack([cloud.points["x"], cloud.points["y"], cloud.points["z"]])
+        cos, sin = math.cos(pose.yaw), math.sin(pose.yaw)
+        mount_x = pose.x + cos * self._mount[0] - sin * self._mount[1]
+        mount_y = pose.y + sin * self._mount[0] + cos * self._mount[1]
+        world = np.empty_like(xyz, dtype=np.float64)
+        world[:, 0] = mount_x + cos * xyz[:, 0] - sin * xyz[:, 1]
+        world[:, 1] = mount_y + sin * xyz[:, 0] + cos * xyz[:, 1]
+        world[:, 2] = xyz[:, 2] + self.config.lidar_height_m
+        return world
+
+    def summary(self) -> dict:
+        """Navigator figures for metrics.json."""
+        plan_times = [plan.plan_time_s for plan in self.plans]
+        classify_times = [plan.classify_time_s for plan in self.plans]
+        return {
+            "plans": len(self.plans),
+            "cases": dict(self.cases),
+            "waypoints_skipped": self.skipped,
+            "plan_time_mean_s": float(np.mean(plan_times)) if plan_times else None,
+            "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
+            "classify_time_mean_s": float(np.mean(classify_times)) if classify_times else None,
+            "classify_time_median_s": float(np.median(classify_times)) if classify_times else None,
+            "mode": self.config.mode,
+            "classifier": self.config.classifier,
+        }
+
+
+def _trim(path: np.ndarray, length: float) -> np.ndarray:
+    """The path less its last `length` metres (at least the start and one more point kept)."""
+    if len(path) <= 2 or length <= 0:
+        return path
+    remaining = np.concatenate([np.cumsum(np.hypot(*np.diff(path[::-1], axis=0).T))[::-1], [0.0]])
+    keep = remaining >= length
+    keep[:2] = True
+    return path[keep]
+
+
+def run_navigation(scenario, out_dir, record: bool = True, keep_clouds: int = 0):
+    """Run the scenario's navigated mission; returns (RunResult, the Navigator for figures)."""
+    from husky_sim.navigation.mission import run_mission
+    from husky_sim.perception.traversability import TraversabilityClassifier
+
+    config = scenario.navigator
+    classifier = TraversabilityClassifier(config.model or None, config.classifier)
+    built: list[Navigator] = []
+
+    def make(scenario, sim, recorder) -> Navigator:
+        built.append(Navigator(scenario, sim, recorder, classifier, keep_clouds))
+        return built[-1]
+
+    result = run_mission(scenario, out_dir, record=record, make_mission=make)
+    return result, built[0]

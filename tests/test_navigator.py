@@ -1,0 +1,54 @@
+"""The navigator (Fig 8.6) on small synthetic worlds: detour, unreachable goal, bad config."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from husky_sim.cli import main
+
+
+def write(tmp_path: Path, obstacles: str, waypoints: str, extra: str = "") -> Path:
+    path = tmp_path / "scenario.yaml"
+    path.write_text(
+        "name: detour\nduration: 200\n"
+        f"world: {{size: [30, 30], obstacles: [{obstacles}]}}\n"
+        "start: {x: -6, y: 0, yaw: 0}\n"
+        f"mission: {{route: {{waypoints_xy: {waypoints}}}, precision: 0.5, stuck_time_s: 30}}\n"
+        "heading: {source: gnss}\n"
+        "navigator: {classifier: ground_truth, path_spacing_m: 1.5, path_precision_m: 0.5}\n"
+        f"{extra}"
+    )
+    return path
+
+
+@pytest.mark.slow
+def test_detour_around_a_wall_without_collision(tmp_path):
+    wall = "{type: wall, pos: [0, 0], yaw: 90, size: [4, 0.3, 1.5]}"
+    out = tmp_path / "out"
+    assert main(["run", str(write(tmp_path, wall, "[[6, 0]]")), "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] and metrics["collisions"] == 0
+    assert metrics["waypoints_reached"] == 1 and metrics["plans"] >= 1
+    assert sum(metrics["cases"].values()) == metrics["plans"]
+    assert metrics["distance_m"] > 12.5  # longer than the 12 m straight line: it went around
+    assert metrics["plan_time_mean_s"] > 0 and metrics["classify_time_mean_s"] > 0
+
+
+@pytest.mark.slow
+def test_goal_inside_an_obstacle_is_skipped(tmp_path):
+    box = "{type: box, pos: [-2, 0], size: [2, 2, 1]}"
+    out = tmp_path / "out"
+    code = main(
+        ["run", str(write(tmp_path, box, "[[-2, 0], [-2, 4]]")), "--out", str(out), "--no-record"]
+    )
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert code == 0 and metrics["collisions"] == 0
+    assert metrics["waypoints_skipped"] == 1 and metrics["cases"]["unreachable"] >= 1
+
+
+def test_navigator_needs_a_mission(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text("navigator: {mode: stop_and_plan}\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "navigator: needs a mission" in capsys.readouterr().err
