@@ -102,6 +102,50 @@ def mujoco_lidar_scan_ms(columns: int, repeats: int) -> float | None:
     return 1000.0 * statistics.median(times)
 
 
+def replan_figures(repeats: int) -> dict[str, float]:
+    """Median ms of: CNN classification of one 1024 x 128 scan, one RRT plan (thesis settings,
+    goal hidden behind the wall at waypoint 4), and a whole re-plan (classify, world frame,
+    blind zone, map, plan, smooth) as the navigator does it."""
+    from husky_sim.perception.traversability import TraversabilityClassifier
+    from husky_sim.planning.blind_zone import with_blind_zone
+    from husky_sim.planning.rrt import RrtConfig, build_cloud_map, plan_rrt_on_map
+    from husky_sim.planning.smoothing import smooth_path
+
+    sim = Simulation(
+        build_world(load_world(WORLDS_DIR / "obstacle_course.yaml")),
+        start=StartPose(0.0, 18.0, 3.1416),
+    )
+    raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
+    cloud = Lidar(
+        LidarConfig(), sim.model, sim.semantics, sensor_rng(0, "lidar"), raycaster
+    ).sample(sim.data)
+    classifier = TraversabilityClassifier()
+    goal, config = (-9.0, 15.588), RrtConfig()
+
+    def replan(seed: int) -> tuple[float, float, float]:
+        began = time.perf_counter()
+        classification = classifier.classify(cloud)
+        classified = time.perf_counter()
+        traversable, obstacles = classifier.split_world(cloud, classification.traversable_mask)
+        traversable = with_blind_zone(traversable, np.array([0.0, 18.0]))
+        planning = time.perf_counter()
+        cloud_map = build_cloud_map(traversable, obstacles, config)
+        result = plan_rrt_on_map((0.0, 18.0), goal, cloud_map, np.random.default_rng(seed), config)
+        planned = time.perf_counter()
+        if len(result.path) >= 2:
+            smooth_path(result.path, cloud_map)
+        return classified - began, planned - planning, time.perf_counter() - began
+
+    replan(0)  # warm-up
+    runs = [replan(seed) for seed in range(max(repeats, 3))]
+    classify, plan, whole = (statistics.median(column) for column in zip(*runs, strict=True))
+    return {
+        "classify_ms": round(1000 * classify, 1),
+        "rrt_plan_ms": round(1000 * plan, 1),
+        "replan_ms": round(1000 * whole, 1),
+    }
+
+
 def run_benchmarks(repeats: int = 5) -> dict[str, float | int | None]:
     """All figures, keyed as DESIGN.md and the issues name them."""
     figures: dict[str, float | int | None] = {}
@@ -121,5 +165,6 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | int | None]:
     figures["gnss_imu_rtf"] = round(gnss_imu, 1)
     figures["gnss_imu_overhead"] = round(rtf / gnss_imu, 3)  # physics-only time / with GNSS+IMU
     figures["full_sensor_rtf"] = round(sensors_rtf(SensorsConfig(), repeats), 2)
+    figures.update(replan_figures(repeats))
     figures["repeats"] = repeats
     return figures

@@ -73,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_plan_parser(verbs)
 
+    from husky_sim.perception.commands import add_perception_parsers
+
+    add_perception_parsers(verbs, _VERBS)
+
     from husky_sim.navigation.goto import add_goto_parser
 
     add_goto_parser(verbs)

@@ -173,7 +173,7 @@ class Navigator(WaypointMission):
             self._set_state(State.FOLLOW, f"waypoint {index + 1} ({record.case})")
 
     def _log_plan(self, record: PlanRecord) -> None:
-        """The plan in the recording: tree, smoothed path and goal (classified cloud: 1 in 4)."""
+        """The plan in the recording: tree, smoothed path and goal (classified cloud: 1 in 8)."""
         recorder = self.recorder
         if not recorder.enabled:
             return

@@ -16,8 +16,8 @@ import rerun as rr
 from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, GeomSemantics
 
 GEOM = mujoco.mjtGeom
-CLOUD_PERIOD_S = 2.0
-CLOUD_STRIDE = 4
+CLOUD_PERIOD_S = 5.0
+CLOUD_STRIDE = 8
 IMU_PERIOD_S = 0.05  # IMU series logged at 20 Hz: 7 channels at 100 Hz would dominate logging
 # FixStatus order: NO_FIX grey, SPS red, DGPS orange, RTK float yellow, RTK fixed green
 _FIX_COLORS = {
@@ -259,7 +259,7 @@ class RerunRecorder:
         """A LiDAR sweep under world/husky/lidar (sensor frame), coloured by class and by height.
 
         Logged at most every CLOUD_PERIOD_S and every CLOUD_STRIDE-th point: a full OS1-128
-        stream would add ~16 MB per simulated second to the file.
+        stream would add ~16 MB per simulated second; this keeps ~40 KB/s.
         """
         if not self.enabled or cloud.stamp < self._next_cloud - 1e-9:
             return

@@ -3,7 +3,7 @@
 # RRT with epsilon 0.4 m and 1000 nodes, the robot stopping to classify and plan.
 name: obstacle_navigation
 seed: 0
-duration: 900
+duration: 1500
 world: ../obstacle_course.yaml
 start: {x: 18.0, y: 0.0, yaw: 90}
 mission:
@@ -14,5 +14,5 @@ mission:
 navigator:
   mode: stop_and_plan
   classifier: geometric
-  path_spacing_m: 1.5
+  path_spacing_m: 2.0
   path_precision_m: 0.5

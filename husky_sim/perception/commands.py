@@ -1,0 +1,282 @@
+"""CLI verbs of the traversability pipeline: `dataset`, `train`, `evaluate`, `classify`.
+
+`add_perception_parsers(verbs)` registers the four sub-commands on the `husky-sim` parser;
+`run_perception_command(args)` runs one and returns the exit code. Bad input raises InputError
+(the caller prints it on one line and exits with 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from husky_sim.errors import InputError
+
+PERCEPTION_VERBS: tuple[str, ...] = ("dataset", "train", "evaluate", "classify")
+DEFAULT_MODEL_OUT = "assets/models/traversability.pt"
+TRAVERSABLE_RGB = (95, 158, 160)  # the thesis' colours: cadet blue, not slate blue
+OBSTACLE_RGB = (106, 90, 205)
+
+
+def add_perception_parsers(
+    verbs: argparse._SubParsersAction, handlers: dict[str, Callable] | None = None
+) -> None:
+    """Register the dataset, train, evaluate and classify verbs.
+
+    handlers: the CLI's verb -> function table; when given, each verb is mapped to
+    `run_perception_command` in it.
+    """
+    if handlers is not None:
+        handlers.update(dict.fromkeys(PERCEPTION_VERBS, run_perception_command))
+    dataset = verbs.add_parser("dataset", help="generate a labelled LiDAR traversability dataset")
+    dataset.add_argument("--out", required=True, help="output folder (shards + manifest.json)")
+    dataset.add_argument("--worlds", type=int, default=40, help="random worlds (default 40)")
+    dataset.add_argument("--scans-per-world", type=int, default=4, help="scans per world")
+    dataset.add_argument("--seed", type=int, default=0, help="dataset seed")
+    dataset.add_argument("--columns", type=int, default=1024, help="512, 1024 or 2048")
+    dataset.add_argument("--world-size", type=float, default=50.0, help="world side (m)")
+    dataset.add_argument("--max-slope", type=float, default=20.0, help="label slope limit (deg)")
+    dataset.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    train = verbs.add_parser("train", help="train the traversability CNN on a dataset")
+    train.add_argument("--data", required=True, help="dataset folder")
+    train.add_argument("--out", default=DEFAULT_MODEL_OUT, help="model file (.pt)")
+    train.add_argument("--epochs", type=int, default=20, help="passes over the training scans")
+    train.add_argument("--seed", type=int, default=0, help="split, initialisation, batches")
+    train.add_argument("--feature", default="occupancy", help="occupancy or occupancy_height")
+    train.add_argument("--loss", default="bce", help="bce or focal")
+    train.add_argument("--learning-rate", type=float, default=2e-3, help="AdamW peak rate")
+    train.add_argument("--max-minutes", type=float, default=30.0, help="wall-clock budget")
+    train.add_argument("--threads", type=int, default=1, help="torch threads (1: shared CPU)")
+
+    evaluate = verbs.add_parser("evaluate", help="score the CNN and the geometric baseline")
+    evaluate.add_argument("--data", required=True, help="dataset folder (every scan is scored)")
+    evaluate.add_argument("--model", help="model file (default the shipped model)")
+    evaluate.add_argument("--threshold", type=float, help="decision threshold (default model's)")
+    evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+
+    classify = verbs.add_parser("classify", help="classify one scan (.npz, .pcd or .ply)")
+    classify.add_argument("--scan", required=True, help="scan from `husky-sim scan`, or a cloud")
+    classify.add_argument("--model", help="model file (default the shipped model)")
+    classify.add_argument("--backend", default="cnn", help="cnn, geometric or ground_truth")
+    classify.add_argument("--out", default="classified.npz", help="output .npz or coloured .ply")
+
+
+def run_perception_command(args: argparse.Namespace) -> int:
+    """Run the verb named by `args.verb`; returns the exit code (0 on success)."""
+    handlers = {
+        "dataset": _dataset,
+        "train": _train,
+        "evaluate": _evaluate,
+        "classify": _classify,
+    }
+    if args.verb not in handlers:
+        raise InputError(f"verb: expected one of {', '.join(PERCEPTION_VERBS)}, got {args.verb!r}")
+    return handlers[args.verb](args)
+
+
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{name}: expected a positive number, got {value}")
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    from husky_sim.perception.dataset import DatasetConfig, generate_dataset
+
+    for name in ("worlds", "scans_per_world", "world_size", "max_slope"):
+        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.columns not in (512, 1024, 2048):
+        raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
+    if not 20.0 <= args.world_size <= 200.0:
+        raise InputError(f"--world-size: expected 20 to 200 m, got {args.world_size:g}")
+    if not 1.0 <= args.max_slope <= 89.0:
+        raise InputError(f"--max-slope: expected 1 to 89 deg, got {args.max_slope:g}")
+    config = DatasetConfig(
+        worlds=args.worlds,
+        scans_per_world=args.scans_per_world,
+        seed=args.seed,
+        columns=args.columns,
+        world_size=args.world_size,
+        max_slope=math.radians(args.max_slope),
+    )
+    manifest = generate_dataset(config, args.out, progress=not args.quiet)
+    print(
+        f"{manifest['scans']} scans of {config.worlds} worlds, {manifest['points']} points, "
+        f"{100 * manifest['traversable_fraction']:.1f}% traversable"
+    )
+    print(f"wrote {args.out}/ (manifest.json, {len(manifest['shards'])} shards)")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from husky_sim.perception.training import TrainingConfig, save_trained, train
+
+    _positive("--epochs", args.epochs)
+    _positive("--learning-rate", args.learning_rate)
+    _positive("--max-minutes", args.max_minutes)
+    _positive("--threads", args.threads)
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+    out = Path(args.out)
+    if out.suffix != ".pt":
+        raise InputError(f"--out: expected a .pt file name, got {args.out!r}")
+    config = TrainingConfig(
+        epochs=args.epochs,
+        seed=args.seed,
+        feature=args.feature,
+        loss=args.loss,
+        learning_rate=args.learning_rate,
+        max_minutes=args.max_minutes,
+        threads=args.threads,
+    )
+    result = train(args.data, config, log=print)
+    save_trained(result, out, args.data, config)
+    curves = plot_training_curves(result.history, out.with_suffix(".png"))
+    test = result.metrics["test"]
+    print(f"threshold {result.threshold:.4f} (best validation F1), {result.seconds:.0f} s")
+    if test["scans"]:
+        print(_table(test))
+    print(f"wrote {out} and {curves}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from husky_sim.perception.dataset import iter_scans
+    from husky_sim.perception.training import evaluate_scans
+    from husky_sim.perception.traversability import TraversabilityClassifier
+
+    classifier = TraversabilityClassifier(args.model, "cnn", args.threshold)
+    scans = list(iter_scans(args.data))
+    result = evaluate_scans(scans, classifier.network, classifier.threshold)
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        print(f"{result['scans']} scans, {result['points']} points, ", end="")
+        print(f"threshold {result['threshold']:.4f}")
+        print(_table(result))
+        print(f"CNN classify median {result['cnn_ms_median']:.1f} ms per scan")
+    return 0
+
+
+def _table(result: dict) -> str:
+    """Markdown table: precision, recall, F1, IoU and accuracy of the CNN and the baseline."""
+    lines = [
+        "| classifier | precision | recall | F1 | IoU | accuracy |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in ("cnn", "geometric"):
+        if name in result:
+            row = result[name]
+            values = " | ".join(
+                f"{row[key]:.4f}" for key in ("precision", "recall", "f1", "iou", "accuracy")
+            )
+            lines.append(f"| {name} | {values} |")
+    return "\n".join(lines)
+
+
+def read_cloud(path: str | Path):
+    """A scan file as a PointCloud-like object: .npz from `husky-sim scan`, or .pcd/.ply.
+
+    Open3D files carry no sensor pose: the identity is assumed (points in the sensor frame).
+    """
+    from types import SimpleNamespace
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"--scan: file not found: {path}")
+    if path.suffix == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as scan:
+                points = scan["points"]
+                position = scan["sensor_position"] if "sensor_position" in scan else np.zeros(3)
+                rotation = scan["sensor_rotation"] if "sensor_rotation" in scan else np.eye(3)
+        except (OSError, KeyError, ValueError) as error:
+            raise InputError(f"--scan: {path}: not a scan file ({type(error).__name__})") from None
+    elif path.suffix in (".pcd", ".ply"):
+        import open3d as o3d
+
+        points = np.asarray(o3d.io.read_point_cloud(str(path)).points, dtype=np.float32)
+        position, rotation = np.zeros(3), np.eye(3)
+    else:
+        raise InputError(f"--scan: expected a .npz, .pcd or .ply file, got {path.name!r}")
+    return SimpleNamespace(points=points, sensor_position=position, sensor_rotation=rotation)
+
+
+def _classify(args: argparse.Namespace) -> int:
+    from husky_sim.perception.traversability import BACKENDS, TraversabilityClassifier
+    from husky_sim.recording.metrics import atomic_write_bytes
+
+    if args.backend not in BACKENDS:
+        raise InputError(f"--backend: expected one of {', '.join(BACKENDS)}, got {args.backend!r}")
+    out = Path(args.out)
+    if out.suffix not in (".npz", ".ply"):
+        raise InputError(f"--out: expected a .npz or .ply file name, got {args.out!r}")
+    cloud = read_cloud(args.scan)
+    classifier = TraversabilityClassifier(args.model, args.backend)
+    result = classifier.classify(cloud)
+    traversable, obstacle = classifier.split_world(cloud, result.traversable_mask)
+    if out.suffix == ".ply":
+        import open3d as o3d
+
+        colours = np.array([OBSTACLE_RGB, TRAVERSABLE_RGB], dtype=np.float64) / 255.0
+        xyz = np.concatenate([traversable, obstacle])
+        labelled = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
+        flags = np.concatenate([np.ones(len(traversable), int), np.zeros(len(obstacle), int)])
+        labelled.colors = o3d.utility.Vector3dVector(colours[flags])
+        out.parent.mkdir(parents=True, exist_ok=True)
+        o3d.io.write_point_cloud(str(out), labelled)
+    else:
+        import io
+
+        buffer = io.BytesIO()
+        np.savez_compressed(
+            buffer,
+            traversable_mask=result.traversable_mask,
+            probabilities=result.probabilities,
+            valid=result.valid,
+            traversable_world=traversable,
+            obstacle_world=obstacle,
+        )
+        atomic_write_bytes(out, buffer.getvalue())
+    print(
+        f"{len(traversable)} traversable, {len(obstacle)} obstacle points, "
+        f"{result.dropped} dropped (non-finite), {1000 * result.time_s:.1f} ms ({args.backend})"
+    )
+    print(f"wrote {out}")
+    return 0
+
+
+def plot_training_curves(history: dict[str, list[float]], path: str | Path) -> Path:
+    """PNG of the training loss per step and the validation loss and F1 per epoch."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    losses = np.asarray(history.get("train_loss", []), dtype=float)
+    if losses.size:
+        window = max(1, losses.size // 50)
+        smooth = np.convolve(losses, np.ones(window) / window, mode="valid")
+        left.plot(losses, alpha=0.3, label="step")
+        left.plot(np.arange(smooth.size) + window - 1, smooth, label=f"mean of {window}")
+    left.set(xlabel="step", ylabel="BCE", title="training loss")
+    left.legend()
+    epochs = np.arange(1, len(history.get("validation_loss", [])) + 1)
+    right.plot(epochs, history.get("validation_loss", []), "o-", label="validation loss")
+    right.plot(epochs, history.get("validation_f1", []), "s-", label="validation F1 (best thr.)")
+    right.set(xlabel="epoch", title="validation")
+    right.legend()
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path

@@ -1,0 +1,303 @@
+"""Simulation-labelled LiDAR datasets for traversability: random seeded worlds, OS1-128 scans.
+
+Every world is drawn from one child seed of the dataset seed (`world_seeds`): terrain flat or
+fractal (peak-to-peak amplitude and spectral roughness varied), a grass, road or ground surface,
+and scatter of every obstacle class (walls, buildings, trees, cars, rocks, boxes) at varied sizes
+and densities, plus ramps whose slopes straddle the 20 deg ground-truth limit. The robot is
+posed along a random drivable line and at random free spots; from each pose the LiDAR casts one
+full sweep and labels every point: traversable = a ground-class geom (terrain or ramp) whose
+surface normal is within `max_slope` of vertical (the LiDAR's own ground truth), else not.
+
+On disk, one compressed shard per world (`world_0003.npz`) holding its scans concatenated:
+
+    xyz             float32 (N, 3)  m, sensor frame at the point's firing time
+    traversable     bool (N,)       ground truth
+    label           int16 (N,)      semantic class id (semantics.CLASS_NAMES)
+    ring            uint16 (N,)     beam index, 0 = highest
+    scan_offsets    int64 (S + 1,)  scan s is rows scan_offsets[s]:scan_offsets[s + 1]
+    poses           float64 (S, 3)  robot start pose x, y (m, local ENU), yaw (rad)
+    sensor_position float64 (S, 3), sensor_rotation float64 (S, 3, 3): world-from-sensor
+    world_seed      int64 ()        the seed the world was drawn from
+
+and `manifest.json`: dataset seed, config, per-shard world seeds and counts, class balance.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from husky_sim.config import constrained
+from husky_sim.errors import InputError
+from husky_sim.sim.semantics import CLASS_NAMES
+from husky_sim.sim.world_config import ScatterConfig, TerrainConfig, WorldConfig
+
+MANIFEST = "manifest.json"
+DATASET_FORMAT = "husky-sim-traversability-dataset-1"
+_OBSTACLE_SIZES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    # Full extents (min, max), meaning per type as world_config.DEFAULT_SIZES.
+    "wall": ((2.0, 0.2, 0.5), (10.0, 0.5, 3.0)),
+    "building": ((5.0, 5.0, 3.0), (14.0, 12.0, 10.0)),
+    "tree": ((0.15, 1.0, 2.0), (0.6, 4.0, 9.0)),
+    "car": ((3.6, 1.6, 1.3), (5.0, 2.0, 1.9)),
+    "rock": ((0.2, 0.2, 0.15), (1.8, 1.5, 1.2)),
+    "box": ((0.3, 0.3, 0.2), (2.0, 2.0, 1.5)),
+}
+_MAX_COUNT = {"wall": 6, "building": 3, "tree": 14, "car": 5, "rock": 18, "box": 10}
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What to generate: worlds x scans, the LiDAR resolution, world size and label limit."""
+
+    worlds: int = constrained(40, positive=True)
+    scans_per_world: int = constrained(4, positive=True)
+    seed: int = constrained(0, nonnegative=True)
+    columns: int = constrained(1024, choices=(512, 1024, 2048))
+    world_size: float = constrained(50.0, min=20.0, max=200.0)  # m, square side
+    max_slope: float = constrained(math.radians(20.0), unit="deg", min=1.0, max=89.0)  # rad
+
+    def __post_init__(self) -> None:
+        if self.columns not in (512, 1024, 2048):
+            raise InputError(f"columns: expected 512, 1024 or 2048, got {self.columns}")
+
+
+def world_seeds(config: DatasetConfig) -> list[int]:
+    """The world seed of every world (deterministic in the dataset seed, distinct per index)."""
+    sequence = np.random.SeedSequence([config.seed, 6])
+    return [int(state.generate_state(1)[0]) for state in sequence.spawn(config.worlds)]
+
+
+def random_world(world_seed: int, size: float = 50.0) -> WorldConfig:
+    """A random world (terrain, surface, scatter of every class, ramps) drawn from `world_seed`."""
+    rng = np.random.default_rng([world_seed, 0])
+    half = size / 2.0
+    flat = rng.random() < 0.3
+    terrain = TerrainConfig(
+        type="flat" if flat else "fractal",
+        amplitude=float(rng.uniform(0.2, 1.6)),
+        roughness=float(rng.uniform(2.0, 3.4)),
+        surface=str(rng.choice(("grass", "road", "ground"))),
+    )
+    region = (-half, -half, half, half)
+    density = rng.uniform(0.2, 1.0)  # one knob for the whole world: sparse to cluttered
+    scatter = []
+    for kind, (low, high) in _OBSTACLE_SIZES.items():
+        count = int(rng.binomial(_MAX_COUNT[kind], density))
+        scatter.append(ScatterConfig(kind, count, region, low, high, spacing=1.5))  # type: ignore[arg-type]
+    scatter.extend(_ramps(rng, region))
+    return WorldConfig(
+        name=f"dataset-{world_seed}",
+        size=(size, size),
+        seed=int(rng.integers(0, 2**31 - 1)),
+        terrain=terrain,
+        scatter=tuple(scatter),
+        keepout=((0.0, 0.0, 2.0),),
+    )
+
+
+def _ramps(rng: np.random.Generator, region: tuple[float, ...]) -> list[ScatterConfig]:
+    """Ramps in two scatters: gentle ones (8-18 deg) and steep ones (23-40 deg)."""
+    ramps = []
+    for slope_range in ((8.0, 18.0), (23.0, 40.0)):
+        count = int(rng.integers(0, 4))
+        length = float(rng.uniform(2.5, 5.0))
+        low, high = (length * math.tan(math.radians(angle)) for angle in slope_range)
+        # Size is drawn per axis: fixing the length keeps the slope within its range.
+        ramps.append(
+            ScatterConfig(
+                "ramp",
+                count,
+                region,
+                (length, 1.5, low),
+                (length, 3.0, high),
+                spacing=1.5,
+            )
+        )
+    return ramps
+
+
+def scan_poses(
+    world, count: int, rng: np.random.Generator, clearance: float = 1.2
+) -> list[tuple[float, float, float]]:
+    """`count` robot poses (x, y m; yaw rad): half along a drivable line, half at free spots.
+
+    A pose is free when no obstacle footprint comes within `clearance` m of the robot centre.
+    The line runs through a random point at a random heading; poses on it face along it.
+    """
+    half_x, half_y = world.config.half_extent
+    margin = 3.0
+    obstacles = [(o.x, o.y, o.footprint_radius) for o in world.obstacles]
+
+    def free(x: float, y: float) -> bool:
+        return all(math.hypot(x - ox, y - oy) > radius + clearance for ox, oy, radius in obstacles)
+
+    poses: list[tuple[float, float, float]] = []
+    along_line = count // 2
+    heading = float(rng.uniform(-math.pi, math.pi))
+    anchor = rng.uniform((-half_x / 2, -half_y / 2), (half_x / 2, half_y / 2))
+    for _ in range(200 * max(count, 1)):
+        if len(poses) >= count:
+            break
+        if len(poses) < along_line:
+            distance = rng.uniform(-max(half_x, half_y), max(half_x, half_y))
+            x, y = anchor + distance * np.array([math.cos(heading), math.sin(heading)])
+            yaw = heading + float(rng.normal(0.0, 0.1))
+        else:
+            x, y = rng.uniform((-half_x, -half_y), (half_x, half_y))
+            yaw = float(rng.uniform(-math.pi, math.pi))
+        if abs(x) > half_x - margin or abs(y) > half_y - margin or not free(x, y):
+            continue
+        poses.append((float(x), float(y), yaw))
+    while len(poses) < count:  # crowded world: the keep-out circle at the origin is always free
+        poses.append((0.0, 0.0, float(rng.uniform(-math.pi, math.pi))))
+    return poses
+
+
+def generate_world_scans(config: DatasetConfig, world_seed: int) -> dict[str, np.ndarray]:
+    """Build one random world and cast `scans_per_world` labelled sweeps: a shard's arrays."""
+    from husky_sim.sensors.lidar import Lidar, LidarConfig
+    from husky_sim.sensors.raycast import Raycaster
+    from husky_sim.sensors.suite import sensor_rng
+    from husky_sim.sim.simulation import Simulation, StartPose
+    from husky_sim.sim.world import build_world
+
+    world = build_world(random_world(world_seed, config.world_size))
+    poses = scan_poses(world, config.scans_per_world, np.random.default_rng([world_seed, 1]))
+    sim = Simulation(world, start=StartPose(*poses[0]))
+    raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
+    lidar_config = LidarConfig(columns=config.columns, max_slope=config.max_slope)
+    lidar = Lidar(
+        lidar_config, sim.model, sim.semantics, sensor_rng(world_seed, "lidar"), raycaster
+    )
+    clouds, positions, rotations = [], [], []
+    for index, pose in enumerate(poses):
+        if index > 0:
+            sim.start = StartPose(*pose)
+            sim.reset()
+        cloud = lidar.sample(sim.data)
+        clouds.append(cloud.points)
+        positions.append(cloud.sensor_position)
+        rotations.append(cloud.sensor_rotation)
+    points = np.concatenate(clouds)
+    sizes = [cloud.size for cloud in clouds]
+    return {
+        "xyz": np.stack([points["x"], points["y"], points["z"]], axis=1).astype(np.float32),
+        "traversable": points["traversable"].astype(bool),
+        "label": points["label"].astype(np.int16),
+        "ring": points["ring"].astype(np.uint16),
+        "scan_offsets": np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+        "poses": np.asarray(poses, dtype=np.float64),
+        "sensor_position": np.asarray(positions, dtype=np.float64),
+        "sensor_rotation": np.asarray(rotations, dtype=np.float64),
+        "world_seed": np.asarray(world_seed, dtype=np.int64),
+    }
+
+
+def _shard_summary(arrays: dict[str, np.ndarray]) -> dict[str, object]:
+    labels, counts = np.unique(arrays["label"], return_counts=True)
+    return {
+        "world_seed": int(arrays["world_seed"]),
+        "scans": int(arrays["scan_offsets"].size - 1),
+        "points": int(arrays["traversable"].size),
+        "traversable_points": int(np.count_nonzero(arrays["traversable"])),
+        "class_points": {CLASS_NAMES[int(k)]: int(c) for k, c in zip(labels, counts, strict=True)},
+    }
+
+
+def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool = True) -> dict:
+    """Write one shard per world and `manifest.json` into `out_dir`; returns the manifest."""
+    from tqdm import tqdm
+
+    from husky_sim.recording.metrics import atomic_write_bytes, atomic_write_text
+
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out: expected a folder, got the file {out_dir}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    shards = []
+    seeds = world_seeds(config)
+    for index, world_seed in enumerate(tqdm(seeds, desc="worlds", disable=not progress)):
+        arrays = generate_world_scans(config, world_seed)
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        name = f"world_{index:04d}.npz"
+        atomic_write_bytes(out_dir / name, buffer.getvalue())
+        shards.append({"file": name, **_shard_summary(arrays)})
+    points = sum(shard["points"] for shard in shards)
+    traversable = sum(shard["traversable_points"] for shard in shards)
+    class_points: dict[str, int] = {}
+    for shard in shards:
+        for name, count in shard["class_points"].items():
+            class_points[name] = class_points.get(name, 0) + count
+    config_dict = asdict(config)
+    config_dict["max_slope_deg"] = math.degrees(config_dict.pop("max_slope"))
+    manifest = {
+        "format": DATASET_FORMAT,
+        "config": config_dict,
+        "world_seeds": seeds,
+        "scans": sum(shard["scans"] for shard in shards),
+        "points": points,
+        "traversable_fraction": traversable / points if points else 0.0,
+        "class_points": dict(sorted(class_points.items())),
+        "shards": shards,
+    }
+    atomic_write_text(out_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    return manifest
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One labelled scan read back from a shard (sensor-frame xyz, metres)."""
+
+    world_seed: int
+    xyz: np.ndarray  # float32 (N, 3)
+    traversable: np.ndarray  # bool (N,)
+    label: np.ndarray  # int16 (N,)
+
+
+def read_manifest(data_dir: str | Path) -> dict:
+    """The manifest of a dataset folder; a missing or malformed one is an InputError."""
+    path = Path(data_dir) / MANIFEST
+    if not Path(data_dir).is_dir():
+        raise InputError(f"--data: not a folder: {data_dir}")
+    if not path.is_file():
+        raise InputError(f"--data: no {MANIFEST} in {data_dir} (make one with `husky-sim dataset`)")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as error:
+        raise InputError(f"{path}: unreadable manifest ({type(error).__name__})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != DATASET_FORMAT:
+        raise InputError(f"{path}: not a {DATASET_FORMAT} manifest")
+    return manifest
+
+
+def read_shard(path: str | Path) -> list[Scan]:
+    """The scans of one shard file."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as shard:
+            offsets = shard["scan_offsets"]
+            seed = int(shard["world_seed"])
+            xyz, traversable, label = shard["xyz"], shard["traversable"], shard["label"]
+    except (OSError, KeyError, ValueError) as error:
+        raise InputError(f"{path}: unreadable dataset shard ({type(error).__name__})") from None
+    return [
+        Scan(seed, xyz[start:end], traversable[start:end], label[start:end])
+        for start, end in zip(offsets[:-1], offsets[1:], strict=True)
+    ]
+
+
+def iter_scans(data_dir: str | Path, world_seeds_wanted: set[int] | None = None) -> Iterator[Scan]:
+    """Every scan of a dataset folder (optionally only those of some world seeds)."""
+    manifest = read_manifest(data_dir)
+    for shard in manifest["shards"]:
+        if world_seeds_wanted is not None and shard["world_seed"] not in world_seeds_wanted:
+            continue
+        yield from read_shard(Path(data_dir) / shard["file"])
