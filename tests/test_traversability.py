@@ -94,11 +94,15 @@ def test_nan_points_are_dropped_and_counted(scans):
     assert result.valid[6:].all()
 
 
+def test_empty_or_all_nan_clouds_give_empty_outputs():
+    classifier = TraversabilityClassifier(backend="geometric")
+    empty = classifier.classify(np.zeros((0, 3)))
+    assert empty.traversable_mask.shape == (0,) and empty.probabilities.shape == (0,)
+    nan = classifier.classify(np.full((4, 3), np.nan))
+    assert nan.dropped == 4 and not nan.traversable_mask.any()
+
+
 def test_bad_input():
-    with pytest.raises(InputError, match="empty"):
-        TraversabilityClassifier(backend="geometric").classify(np.zeros((0, 3)))
-    with pytest.raises(InputError, match="NaN"):
-        TraversabilityClassifier(backend="geometric").classify(np.full((4, 3), np.nan))
     with pytest.raises(InputError, match="backend"):
         TraversabilityClassifier(backend="magic")
     with pytest.raises(InputError, match="threshold"):

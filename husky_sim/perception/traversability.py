@@ -10,7 +10,8 @@ frame (through the sensor pose of the cloud, at its stamp). Three interchangeabl
     "ground_truth"  the simulator's labels carried by the cloud (field `traversable`)
 
 Points with a NaN or infinite coordinate are dropped before classification and counted; they
-are in neither output cloud (mask False, probability 0). An empty cloud is an InputError.
+are in neither output cloud (mask False, probability 0). An empty (or all-NaN) cloud gives
+empty outputs.
 """
 
 from __future__ import annotations
@@ -90,12 +91,11 @@ class TraversabilityClassifier:
         metres, sensor frame)."""
         points = getattr(cloud, "points", cloud)
         xyz = points_xyz(points)
-        if xyz.shape[0] == 0:
-            raise InputError("cloud: expected at least one point, got an empty cloud")
         started = time.perf_counter()
         valid = np.isfinite(xyz).all(axis=1)
-        if not valid.any():
-            raise InputError(f"cloud: all {xyz.shape[0]} points have NaN or infinite coordinates")
+        if not valid.any():  # empty, or nothing finite: empty outputs (the service never crashes)
+            empty = np.zeros(xyz.shape[0], dtype=bool)
+            return Classification(empty, np.zeros(xyz.shape[0], np.float32), 0.0, valid)
         kept = xyz[valid]
         if self.backend == "ground_truth":
             names = getattr(points, "dtype", np.dtype(float)).names or ()

@@ -13,6 +13,6 @@ mission:
   stuck_time_s: 40
 navigator:
   mode: stop_and_plan
-  classifier: geometric
+  classifier: cnn
   path_spacing_m: 2.0
   path_precision_m: 0.5
