@@ -17,7 +17,7 @@ from pathlib import Path
 
 from husky_sim.errors import InputError
 
-EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXPERIMENTS = ("controllers", "route", "campus", "obstacles")
 
 
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INVALID
     except KeyboardInterrupt:
         print("husky-sim: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 def _seeded(scenario, seed: int | None):
@@ -140,6 +140,8 @@ def _report(result) -> int:
         f"outputs         {result.out_dir}/ (metrics.json, trajectory.csv"
         f"{', run.rrd' if (result.out_dir / 'run.rrd').exists() else ''})"
     )
+    if metrics["reason"] == "interrupted":
+        return EXIT_INTERRUPTED
     return EXIT_OK if result.success else EXIT_FAILED
 
 

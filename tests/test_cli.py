@@ -231,3 +231,36 @@ def test_scan_bad_input_exits_2(tmp_path, capsys, arguments, message):
     assert code == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_sigint_ends_the_run_cleanly(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "husky_sim.cli", "run", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while not (out / "run.rrd").exists() and time.time() < deadline:
+        time.sleep(0.2)  # the recording opens once the world is built and the run starts
+    time.sleep(2.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["reason"] == "interrupted" and metrics["success"] is False
+    assert 0.0 < metrics["sim_time_s"] < 40.0
+    assert len((out / "trajectory.csv").read_text().splitlines()) > 2
+    rerun = Path(sys.executable).parent / "rerun"
+    if rerun.exists():  # the recording was flushed and is readable
+        verify = subprocess.run(
+            [str(rerun), "rrd", "verify", str(out / "run.rrd")],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert verify.returncode == 0, verify.stderr

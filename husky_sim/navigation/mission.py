@@ -141,36 +141,39 @@ class WaypointMission:
         window = deque(maxlen=max(2, int(round(mission.stuck_time_s / period)) + 1))
         truth = sim.ground_truth()
         distance, reason, success = 0.0, "timeout", False
-        for tick in tqdm(
-            range(ticks), desc=self.scenario.name, unit="tick", leave=False, disable=None
-        ):
-            command = self._command()
-            self._log(tick, truth, command)
-            if self.tracker is not None and self.tracker.finished:
-                reason, success = "all waypoints reached", True
-                break
-            for name, measurement in sim.step(command):
-                if name == "gnss":
-                    self._on_fix(measurement)
-                elif name == "imu":
-                    self.estimate.imu = measurement
-                self._on_measurement(name, measurement)
-                self.recorder.log_measurement(name, measurement)
-            previous, truth = truth, sim.ground_truth()
-            distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
-            window.append((truth.x, truth.y))
-            if sim.collisions:
-                event = sim.collisions[0]
-                reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
-                break
-            if len(window) == window.maxlen and _moved(window) < mission.stuck_distance_m:
-                reason = (
-                    f"stuck: moved less than {mission.stuck_distance_m:g} m "
-                    f"in {mission.stuck_time_s:g} s"
-                )
-                break
-        else:
-            self._log(ticks, truth, Twist(0.0, 0.0))
+        try:  # Ctrl-C ends the run cleanly: outputs are still written, reason `interrupted`
+            for tick in tqdm(
+                range(ticks), desc=self.scenario.name, unit="tick", leave=False, disable=None
+            ):
+                command = self._command()
+                self._log(tick, truth, command)
+                if self.tracker is not None and self.tracker.finished:
+                    reason, success = "all waypoints reached", True
+                    break
+                for name, measurement in sim.step(command):
+                    if name == "gnss":
+                        self._on_fix(measurement)
+                    elif name == "imu":
+                        self.estimate.imu = measurement
+                    self._on_measurement(name, measurement)
+                    self.recorder.log_measurement(name, measurement)
+                previous, truth = truth, sim.ground_truth()
+                distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
+                window.append((truth.x, truth.y))
+                if sim.collisions:
+                    event = sim.collisions[0]
+                    reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
+                    break
+                if len(window) == window.maxlen and _moved(window) < mission.stuck_distance_m:
+                    reason = (
+                        f"stuck: moved less than {mission.stuck_distance_m:g} m "
+                        f"in {mission.stuck_time_s:g} s"
+                    )
+                    break
+            else:
+                self._log(ticks, truth, Twist(0.0, 0.0))
+        except KeyboardInterrupt:
+            reason, success = "interrupted", False
         self.suite.close()
         return {
             "success": success,

@@ -78,22 +78,25 @@ def run_open_loop(scenario: ScenarioConfig, out_dir: Path, record: bool = True) 
     distance = 0.0
     truth = sim.ground_truth()
     reason = "schedule complete"
-    for tick in tqdm(range(ticks), desc=scenario.name, unit="tick", leave=False, disable=None):
-        v, w = command_at(scenario.commands, sim.time)
-        command = sim.drive.clip(Twist(v, w))
-        log_tick(recorder, trajectory, sim, truth, command, tick)
-        for name, measurement in sim.step(command):
-            recorder.log_measurement(name, measurement)
-        previous, truth = truth, sim.ground_truth()
-        distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
-        if sim.collisions:
-            event = sim.collisions[0]
-            reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
-            break
+    try:  # Ctrl-C ends the run cleanly: outputs are still written, reason `interrupted`
+        for tick in tqdm(range(ticks), desc=scenario.name, unit="tick", leave=False, disable=None):
+            v, w = command_at(scenario.commands, sim.time)
+            command = sim.drive.clip(Twist(v, w))
+            log_tick(recorder, trajectory, sim, truth, command, tick)
+            for name, measurement in sim.step(command):
+                recorder.log_measurement(name, measurement)
+            previous, truth = truth, sim.ground_truth()
+            distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
+            if sim.collisions:
+                event = sim.collisions[0]
+                reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
+                break
+    except KeyboardInterrupt:
+        reason = "interrupted"
     log_tick(recorder, trajectory, sim, truth, sim.drive.current, ticks)
     wall = time.perf_counter() - wall_start
     metrics.update(
-        success=not sim.collisions,
+        success=not sim.collisions and reason != "interrupted",
         reason=reason,
         sim_time_s=sim.time,
         wall_time_s=wall,
