@@ -35,6 +35,9 @@ from husky_sim.planning.smoothing import resample, smooth_path
 from husky_sim.types import Pose2D, Twist
 
 _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
+# A plan "made progress" when the robot got this much closer to the waypoint since the best so
+# far; continuous mode re-plans every 2 s at ~0.2 m/s, so this must stay well under 0.4 m.
+PROGRESS_M = 0.1
 
 
 class State(Enum):
@@ -142,7 +145,7 @@ class Navigator(WaypointMission):
         if progress.waypoint != index:
             self._progress = progress = _Progress(waypoint=index)
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
-        if distance < progress.best_distance - 0.5:
+        if distance < progress.best_distance - PROGRESS_M:
             progress.best_distance, progress.attempts = distance, 0
         progress.attempts += 1
         record = self._run_planner(pose, goal, index)
@@ -271,6 +274,7 @@ class Navigator(WaypointMission):
             "plans": len(self.plans),
             "cases": dict(self.cases),
             "waypoints_skipped": self.skipped,
+            "waypoints_reached": int(self.tracker.target_index) - self.skipped,
             "plan_time_mean_s": float(np.mean(plan_times)) if plan_times else None,
             "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
             "classify_time_mean_s": float(np.mean(classify_times)) if classify_times else None,
