@@ -6,12 +6,10 @@ the campus world built from the same OSM extract: path length, success, time, XT
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 from husky_sim.navigation.goto import DEFAULT_WORLD, load_campus, run_goto
-from husky_sim.recording.metrics import atomic_write_text, write_metrics
+from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 
 PAIRS = (("Innova", "Altet"), ("Rectorado", "Polideportivo"), ("La Galia", "Vinalopó"))
 
@@ -38,11 +36,7 @@ def run_campus_experiment(out_dir: Path, seed: int = 0, pairs=PAIRS) -> dict:
                 "figure": f"{folder.name}/route.png",
             }
         )
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out_dir / "table.csv", buffer.getvalue())
+    write_rows_csv(out_dir / "table.csv", rows)
     lines = [
         "| route | path (m) | success | time (s) | driven (m) | XTE mean (m) | XTE max (m) |",
         "|---|---|---|---|---|---|---|",

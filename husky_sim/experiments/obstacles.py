@@ -8,8 +8,6 @@ a detour, a not-reached-then-replanned plan, and the driven loop over the world 
 
 from __future__ import annotations
 
-import csv
-import io
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
-from husky_sim.recording.metrics import atomic_write_text, write_metrics
+from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 
 SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"
@@ -73,11 +71,7 @@ def _ms(seconds: float | None) -> float | None:
 
 
 def _write_tables(rows: list[dict], out_dir: Path) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out_dir / "table.csv", buffer.getvalue())
+    write_rows_csv(out_dir / "table.csv", rows)
     names = list(rows[0])
     lines = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
     lines += ["| " + " | ".join(str(row[name]) for name in names) + " |" for row in rows]

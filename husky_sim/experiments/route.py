@@ -4,8 +4,6 @@ mid-route; table beside the real robot's 0.054 m mean / 0.173 m max XTE, and one
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -15,7 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from husky_sim.experiments.physics import mission_log, run_physics_mission
-from husky_sim.recording.metrics import atomic_write_text, write_metrics
+from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 from husky_sim.sim.simulation import StartPose
 
@@ -90,11 +88,7 @@ def _band(v_cmd: np.ndarray) -> str:
 
 
 def _write_tables(rows: list[dict], out_dir: Path) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out_dir / "table.csv", buffer.getvalue())
+    write_rows_csv(out_dir / "table.csv", rows)
     header = (
         "| variant | success | waypoints | distance (m) | time (s) | XTE mean (m) | XTE max (m) |"
     )

@@ -6,6 +6,8 @@ never leaves a half-written file over an earlier good one.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
@@ -89,6 +91,15 @@ class TrajectoryLog:
 
     def write(self, path: Path) -> None:
         atomic_write_text(path, self.to_csv())
+
+
+def write_rows_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """A table of dict rows (same keys, in order) as CSV, written atomically."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buffer.getvalue())
 
 
 def write_metrics(path: Path, metrics: dict[str, Any]) -> None:

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, GeomSemantics
+from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, CLASS_PALETTE, GeomSemantics
 
 GEOM = mujoco.mjtGeom
 CLOUD_PERIOD_S = 5.0
@@ -266,11 +266,10 @@ class RerunRecorder:
         self._next_cloud = cloud.stamp + CLOUD_PERIOD_S
         points = cloud.points[::CLOUD_STRIDE]
         xyz = np.column_stack([points["x"], points["y"], points["z"]])
-        palette = np.array([CLASS_COLORS[name] for name in CLASS_NAMES], dtype=np.uint8)
         self.log("world/husky/lidar", rr.Transform3D(translation=self._lidar_mount))
         self.log(
             "world/husky/lidar/by_class",
-            rr.Points3D(xyz, colors=palette[points["label"]], radii=0.03),
+            rr.Points3D(xyz, colors=CLASS_PALETTE[points["label"]], radii=0.03),
         )
         height = np.clip((xyz[:, 2] + 0.7) / 4.0, 0.0, 1.0)  # 0 at the ground, 1 at 3.3 m
         colors = np.column_stack([255 * height, 80 + 100 * (1 - height), 255 * (1 - height)])

@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES
+from husky_sim.sim.semantics import CLASS_NAMES, CLASS_PALETTE
 
 
 def plot_scan_birdseye(
@@ -18,7 +18,7 @@ def plot_scan_birdseye(
     figure = Figure(figsize=(7, 7), dpi=110)
     FigureCanvasAgg(figure)
     axes = figure.add_subplot(1, 1, 1)
-    palette = np.array([CLASS_COLORS[name] for name in CLASS_NAMES], dtype=float) / 255.0
+    palette = CLASS_PALETTE / 255.0
     labels = points["label"].astype(int)
     axes.scatter(-points["y"], points["x"], s=0.3, c=palette[labels], linewidths=0)
     for class_id in np.unique(labels):

@@ -45,6 +45,10 @@ CLASS_COLORS: dict[str, tuple[int, int, int]] = {
 }
 
 
+# RGB uint8 colour per class id, for indexing with an array of ids.
+CLASS_PALETTE: np.ndarray = np.array([CLASS_COLORS[name] for name in CLASS_NAMES], dtype=np.uint8)
+
+
 def class_id(name: str) -> int:
     """Integer id of a class name; raises KeyError for an unknown class."""
     return CLASS_IDS[name]
@@ -74,5 +78,4 @@ class GeomSemantics:
 
     def color_of(self, class_ids: np.ndarray) -> np.ndarray:
         """RGB uint8 colours, shape (N, 3), for an array of class ids."""
-        palette = np.array([CLASS_COLORS[name] for name in CLASS_NAMES], dtype=np.uint8)
-        return palette[np.asarray(class_ids, dtype=np.int64)]
+        return CLASS_PALETTE[np.asarray(class_ids, dtype=np.int64)]

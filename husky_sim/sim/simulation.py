@@ -143,6 +143,8 @@ class Simulation:
         self._is_robot = self.semantics.is_robot
         self._is_obstacle = self.semantics.is_obstacle
         self._sensors: list[_Scheduled] = []
+        # Step periods of everything that interrupts the physics: drive, contacts, sensors.
+        self._event_periods = {self._steps_per_drive, CONTACT_CHECK_STEPS}
         self._last_touch: dict[int, float] = {}  # obstacle geom id -> last contact time (s)
         self.collisions: list[CollisionEvent] = []
         self.step_count = 0
@@ -189,6 +191,7 @@ class Simulation:
             1.0 / rate_hz, self.config.timestep, f"sensors.{name}.rate_hz"
         )
         self._sensors.append(_Scheduled(name, sensor, period_steps, latency_s))
+        self._event_periods.add(period_steps)
 
     def step(self, twist: Twist) -> list[tuple[str, Any]]:
         """Advance one control period under `twist`; return the measurements delivered in it.
@@ -217,9 +220,7 @@ class Simulation:
     def _steps_to_next_event(self, end: int) -> int:
         """Physics steps until the next drive update, contact check, sensor sample or `end`."""
         count = self.step_count
-        periods = [self._steps_per_drive, CONTACT_CHECK_STEPS]
-        periods.extend(scheduled.period_steps for scheduled in self._sensors)
-        following = min(count + period - count % period for period in periods)
+        following = min(count + period - count % period for period in self._event_periods)
         return max(1, min(following, end) - count)
 
     def _check_contacts(self) -> None:
