@@ -307,7 +307,7 @@ def test_open3d_and_mj_multiray_agree_on_every_primitive(primitives):
     fast = raycaster.cast(origins, directions)
     exact = raycaster.cast_exact(data, origins, directions)
     assert not np.any(np.isin(fast.geom_id, [model.geom("chassis").id, model.geom("ghost").id]))
-    near = exact.distance < 500.0  # the Embree plane is a finite (1 km) quad
+    near = exact.distance < 500.0
     same = fast.geom_id == exact.geom_id
     assert np.mean(same[near]) > 0.998
     both = same & (fast.geom_id >= 0) & near

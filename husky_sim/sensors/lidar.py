@@ -30,6 +30,7 @@ from scipy import special
 
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
+from husky_sim.sensors import kernels
 from husky_sim.sensors.raycast import Raycaster, tessellate_geom
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
 
@@ -48,8 +49,6 @@ POINT_DTYPE = np.dtype(
         ("geom", np.int32),  # MuJoCo geom id hit
     ]
 )
-
-_TRIPLET = np.dtype((np.void, 12))  # three float32, moved as one item
 
 # Near-infrared reflectivity per class (0..1), a rough stand-in for the OS1 reflectivity channel.
 _REFLECTIVITY: dict[str, float] = {
@@ -194,6 +193,7 @@ class Lidar:
             )
         ).astype(np.float32)
         self.column_offsets_s = (np.arange(columns) * self.period_s / columns).astype(np.float32)
+        self._elapsed = self.column_offsets_s.astype(np.float64) - self.period_s  # (columns,) s
         self.reflectivity = np.array([_REFLECTIVITY[name] for name in CLASS_NAMES], np.float32)
         self._min_slope_cosine = np.float32(math.cos(config.max_slope))
         # Inverse-CDF table: a 16-bit uniform draw picks a standard normal quantile (to 4.3
@@ -202,8 +202,8 @@ class Lidar:
         quantiles = special.ndtri((np.arange(65536) + 0.5) / 65536) * config.range_noise_m
         self._noise_table = quantiles.astype(np.float32)
         self._rays = np.empty((columns * beams, 6), dtype=np.float32)
-        self._ray_items = self._rays.view(_TRIPLET)  # (N, 2): origin, direction
-        self._directions = np.empty((beams, 3 * columns), dtype=np.float32)
+        self._scratch = np.empty(columns * beams, dtype=POINT_DTYPE)  # measure_points output
+        self._no_draws = np.empty(0, dtype=np.uint16)
         self._velocity = np.zeros(6)
         geoms = raycaster.geom_of_geometry
         self._class_of_geometry = semantics.class_id[geoms].astype(np.int16)
@@ -246,7 +246,7 @@ class Lidar:
     def _sweep_axes(
         self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per column (or one for a still sensor): origin items, horizontal axis, up axis."""
+        """Per column (or one for a still sensor): origins, horizontal axes, up axes, float32."""
         twist = self._velocity
         twist[:] = 0.0
         if self.config.motion_distortion:
@@ -255,36 +255,26 @@ class Lidar:
             )
         if np.any(twist):
             # Constant twist over the sweep: column j fired T - t_j seconds before `stamp`.
-            elapsed = self.column_offsets_s.astype(np.float64) - self.period_s
-            rotations = _rotation_exponential(twist[:3][None, :] * elapsed[:, None]) @ rotation
-            origins = position[None, :] + twist[3:][None, :] * elapsed[:, None]
-        else:
-            rotations, origins = rotation[None], position[None]
-        # World direction of ring b, column j: cos(alt_b) h_j + sin(alt_b) u_j, h_j being the
-        # column's horizontal axis and u_j the sensor's up axis at the column's firing time.
+            return kernels.sweep_axes(
+                position, rotation, twist[:3], twist[3:], self._elapsed, self._column_axes
+            )
+        # World direction of ring b, column j: cos(alt_b) h_j + sin(alt_b) u, h_j being the
+        # column's horizontal axis and u the sensor's up axis.
         horizontal = (
-            rotations[:, :, 0] * self._column_axes[:, :1]
-            + rotations[:, :, 1] * self._column_axes[:, 1:]
+            rotation[:, 0] * self._column_axes[:, :1] + rotation[:, 1] * self._column_axes[:, 1:]
         )
-        up = np.broadcast_to(rotations[:, :, 2], horizontal.shape)
-        origin_items = np.ascontiguousarray(origins, dtype=np.float32).view(_TRIPLET)[:, 0]
         return (
-            origin_items,
-            horizontal.astype(np.float32).ravel(),
-            up.astype(np.float32).ravel(),
+            position[None].astype(np.float32),
+            horizontal.astype(np.float32),
+            rotation[None, :, 2].astype(np.float32),
         )
 
     def _fill_rays(self, sweep: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         """Write origin and world direction of every ray into self._rays."""
-        origin_items, horizontal, up = sweep
-        if origin_items.size == 1:
-            self._ray_items[:, 0] = origin_items[0]
-        else:
-            columns = self.config.columns
-            self._ray_items.reshape(-1, columns, 2)[:, :, 0] = origin_items[None, :]
-        np.multiply.outer(self._cos_altitude, horizontal, out=self._directions)
-        self._directions += np.multiply.outer(self._sin_altitude, up)
-        self._ray_items[:, 1] = self._directions.reshape(-1, 3).view(_TRIPLET)[:, 0]
+        origins, horizontal, up = sweep
+        kernels.fill_rays(
+            self._rays, origins, horizontal, up, self._cos_altitude, self._sin_altitude
+        )
 
     def _cast_exact(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """mj_multiRay on column-major rays (one origin per column), back in ring-major order."""
@@ -307,50 +297,37 @@ class Lidar:
         normal: np.ndarray,
         draws: np.ndarray | None,
     ) -> np.ndarray:
-        """Points of the sweep from the raw hits of its rays (consumes `distance`).
+        """Points of the sweep from the raw hits of its rays (see kernels.measure_points).
 
-        Arithmetic runs on whole per-ray arrays, then each output field is gathered once by
-        the index of the valid returns (np.take: several times faster than fancy indexing
-        with unsigned indices, and than boolean masks).
+        The kernel writes into a reused buffer; the valid rows leave it as one byte copy
+        (numpy copies a packed structured array field by field, ~30x slower).
         """
         config = self.config
-        rays = self._rays
-        with np.errstate(invalid="ignore"):  # misses are +inf until dropped
-            if draws is not None:
-                distance += np.take(self._noise_table, draws)
-            if config.range_resolution_m > 0.0:
-                distance *= np.float32(1.0 / config.range_resolution_m)
-                np.round(distance, out=distance)
-                distance *= np.float32(config.range_resolution_m)
-            valid = distance >= config.min_range_m
-            valid &= distance <= config.max_range_m
-        valid &= ~self.self_occluded
-        index = np.flatnonzero(valid)
-        # cos(incidence) = -n.d with the normal turned toward the sensor; the turned normal's
-        # up component is the cosine of the surface slope in the world frame.
-        along = normal[:, 0] * rays[:, 3]
-        along += normal[:, 1] * rays[:, 4]
-        along += normal[:, 2] * rays[:, 5]
-        flat = np.where(along <= 0.0, normal[:, 2], -normal[:, 2]) >= self._min_slope_cosine
-        np.abs(along, out=along)
-        hit = np.take(geometry, index)
-        label = np.take(self._class_of_geometry, hit)
-        measured = np.take(distance, index)
-        local = self.local_directions
         fixed = self._ray_fields
-        points = np.empty(index.size, dtype=POINT_DTYPE)
-        points["x"] = measured * np.take(local[0], index)
-        points["y"] = measured * np.take(local[1], index)
-        points["z"] = measured * np.take(local[2], index)
-        points["range"] = measured
-        points["ring"] = np.take(fixed["ring"], index)
-        points["column"] = np.take(fixed["column"], index)
-        points["t"] = np.take(fixed["t"], index)
-        points["intensity"] = np.take(self.reflectivity, label) * np.take(along, index)
-        points["label"] = label
-        points["traversable"] = np.take(self._traversable_of_geometry, hit) & np.take(flat, index)
-        points["geom"] = np.take(self.raycaster.geom_of_geometry, hit)
-        return points
+        count = kernels.measure_points(
+            self._scratch,
+            distance,
+            geometry,
+            normal,
+            self._rays,
+            self._noise_table,
+            self._no_draws if draws is None else draws,
+            np.float32(config.range_resolution_m),
+            np.float32(config.min_range_m),
+            np.float32(config.max_range_m),
+            self.self_occluded,
+            self.local_directions,
+            fixed["ring"],
+            fixed["column"],
+            fixed["t"],
+            self._class_of_geometry,
+            self._traversable_of_geometry,
+            self.raycaster.geom_of_geometry,
+            self.reflectivity,
+            self._min_slope_cosine,
+        )
+        size = count * POINT_DTYPE.itemsize
+        return self._scratch.view(np.uint8)[:size].copy().view(POINT_DTYPE)
 
 
 def _self_occluded_rays(
@@ -384,17 +361,3 @@ def _self_occluded_rays(
     rays = np.hstack((np.zeros_like(local_directions.T), local_directions.T))
     hits = scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32)))
     return np.isfinite(hits["t_hit"].numpy())
-
-
-def _rotation_exponential(rotation_vectors: np.ndarray) -> np.ndarray:
-    """Rotation matrices (K, 3, 3) of rotation vectors (K, 3) (rad), by Rodrigues' formula."""
-    angle = np.linalg.norm(rotation_vectors, axis=1)
-    safe = np.where(angle > 1e-12, angle, 1.0)
-    axis = rotation_vectors / safe[:, None]
-    cross = np.zeros((angle.size, 3, 3))
-    cross[:, 0, 1], cross[:, 0, 2] = -axis[:, 2], axis[:, 1]
-    cross[:, 1, 0], cross[:, 1, 2] = axis[:, 2], -axis[:, 0]
-    cross[:, 2, 0], cross[:, 2, 1] = -axis[:, 1], axis[:, 0]
-    sine = np.sin(angle)[:, None, None]
-    versine = (1.0 - np.cos(angle))[:, None, None]
-    return np.eye(3)[None] + sine * cross + versine * (cross @ cross)

@@ -1,8 +1,10 @@
 """Ray casting against a compiled world: an Open3D (Embree) scene, with MuJoCo as the exact check.
 
-`Raycaster.from_model` tessellates every geom the robot does not own (planes, heightfields,
-boxes, cylinders, capsules, spheres, ellipsoids and meshes) into one Open3D `RaycastingScene`,
-once per world, at the geom poses of the given `MjData`. Curved primitives are tessellated so
+`Raycaster.from_model` tessellates every geom the robot does not own (heightfields, boxes,
+cylinders, capsules, spheres, ellipsoids and meshes) into one Open3D `RaycastingScene`, once per
+world, at the geom poses of the given `MjData`; planes are intersected exactly after Embree
+(kernels.hit_planes, one-sided and unbounded at size 0 as in MuJoCo): a world-sized quad made
+the Embree cast ~15 % slower (measured, obstacle_course). Curved primitives are tessellated so
 that the surface lies within `tolerance_m` of MuJoCo's exact primitive (a few millimetres by
 default, well inside the 2 cm the LiDAR needs). `cast` answers a batch of rays in one Embree
 call; `cast_exact` answers the same rays with `mujoco.mj_multiRay` on live geom poses (slow on
@@ -22,6 +24,7 @@ import mujoco
 import numpy as np
 import open3d as o3d
 
+from husky_sim.sensors import kernels
 from husky_sim.sim.semantics import GeomSemantics
 
 _MISS = np.uint32(0xFFFFFFFF)  # Open3D's INVALID_ID
@@ -53,6 +56,7 @@ class Raycaster:
         included: np.ndarray,
         triangle_count: int,
         threads: int = 0,
+        planes: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self.model = model
         self.scene = scene
@@ -60,6 +64,8 @@ class Raycaster:
         self.included = included  # bool (ngeom,), geoms present in the scene
         self.triangle_count = triangle_count
         self.threads = threads
+        # Exact planes: kernels.hit_planes rows and their geometry ids (after Embree's).
+        self.planes = planes or (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
         # geom id -> Open3D geometry id; the extra last entry (reached by geom -1) is a miss.
         self.geometry_of_geom = np.full(model.ngeom + 1, _MISS, dtype=np.uint32)
         self.geometry_of_geom[geom_of_geometry] = np.arange(geom_of_geometry.size)
@@ -75,15 +81,12 @@ class Raycaster:
         exclude_robot: bool = True,
         geom_groups: tuple[int, ...] | None = None,
         tolerance_m: float = 0.003,
-        plane_half_extent_m: float | None = None,
         threads: int = 0,
     ) -> Raycaster:
         """Build the scene from the geoms of `model` at the poses of `data` (its qpos and mocap).
 
         geom_groups: only geoms of these MuJoCo groups (all groups when None).
         tolerance_m: largest gap between a tessellated curved surface and the exact primitive.
-        plane_half_extent_m: half size of the quad standing in for an infinite plane (size 0);
-            default max(1000 m, 2 x the model extent). Finite planes keep their own size.
         threads: Embree threads per cast (0: all cores).
         """
         if semantics.class_id.shape[0] != model.ngeom:
@@ -91,8 +94,6 @@ class Raycaster:
                 f"semantics covers {semantics.class_id.shape[0]} geoms, model has {model.ngeom}"
             )
         included = _included_geoms(model, semantics, exclude_robot, geom_groups)
-        if plane_half_extent_m is None:
-            plane_half_extent_m = max(1000.0, 2.0 * float(model.stat.extent))
         # Geom poses from the state itself, so a `data` not yet through mj_forward works too.
         posed = mujoco.MjData(model)
         posed.qpos[:] = data.qpos
@@ -101,15 +102,17 @@ class Raycaster:
         mujoco.mj_kinematics(model, posed)
         scene = o3d.t.geometry.RaycastingScene()
         geom_of_geometry: list[int] = []
+        planes: list[tuple[int, np.ndarray]] = []
         triangle_count = 0
         for geom_id in np.flatnonzero(included):
-            vertices, triangles = tessellate_geom(
-                model, int(geom_id), tolerance_m, plane_half_extent_m
-            )
+            rotation = posed.geom_xmat[geom_id].reshape(3, 3)
+            if model.geom_type[geom_id] == mujoco.mjtGeom.mjGEOM_PLANE:
+                planes.append((int(geom_id), _plane_row(model, posed, int(geom_id))))
+                continue
+            vertices, triangles = tessellate_geom(model, int(geom_id), tolerance_m, 0.0)
             if triangles.shape[0] == 0:
                 included[geom_id] = False
                 continue
-            rotation = posed.geom_xmat[geom_id].reshape(3, 3)
             world = vertices @ rotation.T + posed.geom_xpos[geom_id]
             geometry_id = scene.add_triangles(
                 o3d.core.Tensor(world.astype(np.float32)),
@@ -119,6 +122,12 @@ class Raycaster:
                 raise RuntimeError("Open3D geometry ids are not consecutive")
             geom_of_geometry.append(int(geom_id))
             triangle_count += int(triangles.shape[0])
+        # Planes are intersected exactly, after Embree, under the ids that follow its own.
+        plane_rows = np.zeros((len(planes), kernels.PLANE_ROW))
+        plane_ids = np.arange(len(geom_of_geometry), len(geom_of_geometry) + len(planes))
+        for row, (geom_id, plane) in enumerate(planes):
+            plane_rows[row] = plane
+            geom_of_geometry.append(geom_id)
         # Open3D builds the BVH on the first query: do it now, not in a race between threads.
         scene.cast_rays(o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], dtype=np.float32)))
         return cls(
@@ -128,6 +137,7 @@ class Raycaster:
             included,
             triangle_count,
             threads,
+            (plane_rows, plane_ids.astype(np.uint32)),
         )
 
     def cast_rays_raw(
@@ -142,11 +152,12 @@ class Raycaster:
         """
         threads = self.threads if threads is None else threads
         result = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=threads)
-        return (
-            result["t_hit"].numpy(),
-            result["geometry_ids"].numpy(),
-            result["primitive_normals"].numpy(),
-        )
+        distance = result["t_hit"].numpy()
+        geometry = result["geometry_ids"].numpy()
+        normal = result["primitive_normals"].numpy()
+        if self.planes[0].shape[0]:
+            kernels.hit_planes(rays, distance, geometry, normal, *self.planes)
+        return distance, geometry, normal
 
     def geom_ids(self, geometry_ids: np.ndarray) -> np.ndarray:
         """MuJoCo geom ids (int32, -1 for a miss) of raw Open3D geometry ids."""
@@ -229,6 +240,15 @@ class Raycaster:
                 normal[ray] = hit_normal
             if geom_id[ray] >= 0:
                 distance[ray] += travelled
+
+
+def _plane_row(model: mujoco.MjModel, posed: mujoco.MjData, geom_id: int) -> np.ndarray:
+    """A plane geom as a kernels.hit_planes row: centre, x, y and normal axes, half sizes."""
+    axes = posed.geom_xmat[geom_id].reshape(3, 3)
+    size = model.geom_size[geom_id]
+    return np.concatenate(
+        [posed.geom_xpos[geom_id], axes[:, 0], axes[:, 1], axes[:, 2], np.maximum(size[:2], 0.0)]
+    )
 
 
 def _included_geoms(

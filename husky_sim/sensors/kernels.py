@@ -1,0 +1,211 @@
+"""Compiled (numba) per-ray loops of the ray caster and the LiDAR: one pass where numpy needs ten.
+
+Each kernel is a plain loop over rays, compiled once per machine (`cache=True`) and run on one
+thread, so results are bit-for-bit those of the same arithmetic in numpy, in float32 where the
+LiDAR works in float32. Measured on the 2-core development machine, 1024 x 128 rays:
+`measure_points` 1.5 ms against 4.8 ms for the numpy version it replaced (most of that was
+strided writes into the structured point array), `fill_rays` ~0.3 ms against 1.2 ms.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# Planes packed as rows: centre (3), x axis (3), y axis (3), normal (3), half sizes (2; 0 is
+# unbounded, as in MuJoCo), all world frame.
+PLANE_ROW = 14
+
+
+@numba.njit(cache=True, nogil=True)
+def hit_planes(
+    rays: np.ndarray,
+    t_hit: np.ndarray,
+    geometry: np.ndarray,
+    normals: np.ndarray,
+    planes: np.ndarray,
+    plane_geometry: np.ndarray,
+) -> None:
+    """Lower t_hit (and set geometry, normal) where a ray meets a plane first, in place.
+
+    As MuJoCo's ray_plane: a plane is hit only from its front side (direction against the
+    normal), inside its half sizes (0: unbounded). rays float32 (N, 6) origin, direction.
+    """
+    for p in range(planes.shape[0]):
+        cx, cy, cz = planes[p, 0], planes[p, 1], planes[p, 2]
+        nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
+        half_x, half_y = planes[p, 12], planes[p, 13]
+        for i in range(rays.shape[0]):
+            facing = rays[i, 3] * nx + rays[i, 4] * ny + rays[i, 5] * nz
+            if facing > -1e-12:
+                continue
+            ox, oy, oz = rays[i, 0] - cx, rays[i, 1] - cy, rays[i, 2] - cz
+            t = -(ox * nx + oy * ny + oz * nz) / facing
+            if t < 0.0 or t >= t_hit[i]:
+                continue
+            hx = ox + t * rays[i, 3]
+            hy = oy + t * rays[i, 4]
+            hz = oz + t * rays[i, 5]
+            if (
+                half_x > 0.0
+                and abs(hx * planes[p, 3] + hy * planes[p, 4] + hz * planes[p, 5]) > half_x
+            ):
+                continue
+            if (
+                half_y > 0.0
+                and abs(hx * planes[p, 6] + hy * planes[p, 7] + hz * planes[p, 8]) > half_y
+            ):
+                continue
+            t_hit[i] = t
+            geometry[i] = plane_geometry[p]
+            normals[i, 0], normals[i, 1], normals[i, 2] = nx, ny, nz
+
+
+@numba.njit(cache=True, nogil=True)
+def fill_rays(
+    rays: np.ndarray,
+    origins: np.ndarray,
+    horizontal: np.ndarray,
+    up: np.ndarray,
+    cos_altitude: np.ndarray,
+    sin_altitude: np.ndarray,
+) -> None:
+    """Ring-major rays (beams * columns, 6): ray (b, j) from origins[j] (or origins[0] when
+    one) along cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0])."""
+    columns = horizontal.shape[0]
+    moving_origin = origins.shape[0] > 1
+    moving_up = up.shape[0] > 1
+    for b in range(cos_altitude.shape[0]):
+        c, s = cos_altitude[b], sin_altitude[b]
+        for j in range(columns):
+            i = b * columns + j
+            o = j if moving_origin else 0
+            u = j if moving_up else 0
+            rays[i, 0], rays[i, 1], rays[i, 2] = origins[o, 0], origins[o, 1], origins[o, 2]
+            rays[i, 3] = c * horizontal[j, 0] + s * up[u, 0]
+            rays[i, 4] = c * horizontal[j, 1] + s * up[u, 1]
+            rays[i, 5] = c * horizontal[j, 2] + s * up[u, 2]
+
+
+@numba.njit(cache=True, nogil=True)
+def measure_points(
+    out: np.ndarray,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+    rays: np.ndarray,
+    noise: np.ndarray,
+    draws: np.ndarray,
+    resolution: np.float32,
+    min_range: np.float32,
+    max_range: np.float32,
+    occluded: np.ndarray,
+    local: np.ndarray,
+    ring: np.ndarray,
+    column: np.ndarray,
+    offset: np.ndarray,
+    class_of: np.ndarray,
+    traversable_of: np.ndarray,
+    geom_of: np.ndarray,
+    reflectivity: np.ndarray,
+    min_slope_cosine: np.float32,
+) -> int:
+    """Write the valid returns of a sweep into `out` (POINT_DTYPE, >= N rows); return the count.
+
+    Range: distance + noise[draws] (when draws is not empty), quantised to `resolution` (0:
+    none, half to even), kept inside [min_range, max_range] and where the robot does not block
+    the ray. Intensity is the class reflectivity times |cos(incidence)|; a point is traversable
+    when its geom is and the normal, turned toward the sensor, is within the slope limit.
+    """
+    count = 0
+    noisy = draws.shape[0] > 0
+    inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
+    for i in range(distance.shape[0]):
+        if occluded[i]:
+            continue
+        d = distance[i]
+        if noisy:
+            d = d + noise[draws[i]]
+        if resolution > 0:
+            d = np.float32(np.rint(d * inverse)) * resolution
+        if not (d >= min_range and d <= max_range):  # also drops misses (inf, nan)
+            continue
+        g = geometry[i]
+        along = normal[i, 0] * rays[i, 3] + normal[i, 1] * rays[i, 4] + normal[i, 2] * rays[i, 5]
+        upward = normal[i, 2] if along <= 0 else -normal[i, 2]
+        label = class_of[g]
+        point = out[count]
+        point.x = d * local[0, i]
+        point.y = d * local[1, i]
+        point.z = d * local[2, i]
+        point.range = d
+        point.ring = ring[i]
+        point.column = column[i]
+        point.t = offset[i]
+        point.intensity = reflectivity[label] * abs(along)
+        point.label = label
+        point.traversable = traversable_of[g] and upward >= min_slope_cosine
+        point.geom = geom_of[g]
+        count += 1
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def sweep_axes(
+    position: np.ndarray,
+    rotation: np.ndarray,
+    angular: np.ndarray,
+    linear: np.ndarray,
+    elapsed: np.ndarray,
+    column_axes: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-column sensor pose under a constant twist: origins, horizontal axes, up axes (float32).
+
+    Column j fired elapsed[j] (<= 0) seconds from the pose (position, rotation) at the stamp;
+    its rotation is exp([angular * elapsed_j]x) @ rotation (Rodrigues' formula), its origin
+    position + linear * elapsed_j, its horizontal axis R_j (column_axes[j, 0], column_axes[j, 1],
+    0) and its up axis R_j's third column. World frame throughout.
+    """
+    columns = elapsed.shape[0]
+    origins = np.empty((columns, 3), dtype=np.float32)
+    horizontal = np.empty((columns, 3), dtype=np.float32)
+    up = np.empty((columns, 3), dtype=np.float32)
+    step = np.empty((3, 3))
+    for j in range(columns):
+        vx, vy, vz = angular[0] * elapsed[j], angular[1] * elapsed[j], angular[2] * elapsed[j]
+        angle = np.sqrt(vx * vx + vy * vy + vz * vz)
+        if angle > 1e-12:
+            ax, ay, az = vx / angle, vy / angle, vz / angle
+        else:
+            ax, ay, az = 0.0, 0.0, 0.0
+        sine, versine = np.sin(angle), 1.0 - np.cos(angle)
+        step[0, 0] = 1.0 - versine * (ay * ay + az * az)
+        step[0, 1] = -sine * az + versine * ax * ay
+        step[0, 2] = sine * ay + versine * ax * az
+        step[1, 0] = sine * az + versine * ax * ay
+        step[1, 1] = 1.0 - versine * (ax * ax + az * az)
+        step[1, 2] = -sine * ax + versine * ay * az
+        step[2, 0] = -sine * ay + versine * ax * az
+        step[2, 1] = sine * ax + versine * ay * az
+        step[2, 2] = 1.0 - versine * (ax * ax + ay * ay)
+        cos_j, sin_j = column_axes[j, 0], column_axes[j, 1]
+        for r in range(3):
+            x_axis = (
+                step[r, 0] * rotation[0, 0]
+                + step[r, 1] * rotation[1, 0]
+                + step[r, 2] * rotation[2, 0]
+            )
+            y_axis = (
+                step[r, 0] * rotation[0, 1]
+                + step[r, 1] * rotation[1, 1]
+                + step[r, 2] * rotation[2, 1]
+            )
+            z_axis = (
+                step[r, 0] * rotation[0, 2]
+                + step[r, 1] * rotation[1, 2]
+                + step[r, 2] * rotation[2, 2]
+            )
+            horizontal[j, r] = x_axis * cos_j + y_axis * sin_j
+            up[j, r] = z_axis
+            origins[j, r] = position[r] + linear[r] * elapsed[j]
+    return origins, horizontal, up
