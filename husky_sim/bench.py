@@ -104,8 +104,10 @@ def mujoco_lidar_scan_ms(columns: int, repeats: int) -> float | None:
 
 def replan_figures(repeats: int) -> dict[str, float]:
     """Median ms of: CNN classification of one 1024 x 128 scan, one RRT plan (thesis settings,
-    goal hidden behind the wall at waypoint 4), and a whole re-plan (classify, world frame,
-    blind zone, map, plan, smooth) as the navigator does it."""
+    goal hidden behind the wall at waypoint 4: the search uses all 1000 nodes), and a whole
+    re-plan (classify, world frame, crop, blind zone, map, plan, smooth) as the navigator does
+    it. rrt_plan_ms includes building the map."""
+    from husky_sim.navigation.mission_config import NavigatorConfig
     from husky_sim.perception.traversability import TraversabilityClassifier
     from husky_sim.planning.blind_zone import with_blind_zone
     from husky_sim.planning.rrt import RrtConfig, build_cloud_map, plan_rrt_on_map
@@ -121,12 +123,17 @@ def replan_figures(repeats: int) -> dict[str, float]:
     ).sample(sim.data)
     classifier = TraversabilityClassifier()
     goal, config = (-9.0, 15.588), RrtConfig()
+    crop = NavigatorConfig().crop_radius_m
 
     def replan(seed: int) -> tuple[float, float, float]:
         began = time.perf_counter()
         classification = classifier.classify(cloud)
         classified = time.perf_counter()
         traversable, obstacles = classifier.split_world(cloud, classification.traversable_mask)
+        traversable, obstacles = (  # the navigator's crop around the robot
+            points[np.hypot(points[:, 0], points[:, 1] - 18.0) <= crop] for points in
+            (traversable, obstacles)
+        )  # fmt: skip
         traversable = with_blind_zone(traversable, np.array([0.0, 18.0]))
         planning = time.perf_counter()
         cloud_map = build_cloud_map(traversable, obstacles, config)

@@ -6,14 +6,13 @@ A point p = (x, y) in the world frame (metres) is *valid* when
 z is ignored: both clouds are projected onto the ground plane. A segment is valid when its
 samples, at most `edge_resolution` apart, are.
 
-Exact answers come from two `scipy.spatial.cKDTree`s (traversable and obstacle points), built
-once, on first need. They are slow to *call* (20-50 us per call with scipy 1.17 on a small CPU),
-far too slow for the thousands of small queries of one RRT plan, so the map also rasterises both
-clouds on a grid (`grid_resolution`, 0.2 m) with one Euclidean distance transform per cloud.
-Each cell gets a sound code (surely valid, surely invalid, or unsure); a point in an unsure cell
-is settled by its own offset and a witness point, then by a scan of the neighbouring cells
-(support) or the KD-trees (clearance). Answers equal plain KD-tree queries on the downsampled
-clouds (tests/test_rrt.py checks this); only the time differs.
+The map rasterises both clouds on a grid (`grid_resolution`, 0.2 m) with one Euclidean distance
+transform per cloud. Each cell gets a sound code (surely valid, surely invalid, or unsure); a
+point in an unsure cell is settled by its own offset and a witness point, then by an exact scan
+of the neighbouring cells. The queries are compiled loops (planning/kernels.py): a KD-tree
+call costs 20-50 us here (scipy 1.17), far too much for the thousands of small queries of one
+RRT plan. Answers equal plain KD-tree queries on the downsampled clouds (tests/test_rrt.py
+checks this); only the time differs. `clearance` (exact distances) uses a KD-tree.
 
 Downsampling (it changes the inputs, so it is stated here):
   - traversable: one actual point per 0.2 m grid cell (no support is ever invented);
@@ -40,14 +39,12 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from husky_sim.errors import InputError
+from husky_sim.planning import kernels
 
-# Cell and point codes (bit flags). A point is surely invalid when BLOCKED or UNSUPPORTED is set.
-BLOCKED = 1  # surely within the obstacle radius
-CLEARANCE_UNSURE = 2
-UNSUPPORTED = 4  # surely no traversable point within the support radius
-SUPPORT_UNSURE = 8
-INVALID = BLOCKED | UNSUPPORTED
-UNSURE = CLEARANCE_UNSURE | SUPPORT_UNSURE
+# Cell codes (bit flags, kernels.py): BLOCKED surely within the obstacle radius, UNSUPPORTED
+# surely no traversable point within the support radius, the UNSURE ones undecided by the cell.
+BLOCKED, CLEARANCE_UNSURE = kernels.BLOCKED, kernels.CLEARANCE_UNSURE
+UNSUPPORTED, SUPPORT_UNSURE = kernels.UNSUPPORTED, kernels.SUPPORT_UNSURE
 Point = tuple[float, float] | np.ndarray  # world xy, m
 INCLUDE_LIMIT = 10.0  # m: start/goal farther than this beyond the clouds' box stay off the grid
 
@@ -121,6 +118,7 @@ class CloudMap:
         self.traversable_points = self._representatives(traversable_xy)
         self.obstacle_points = self._voxel_centres(obstacle_xy, obstacle_voxel)
         self._classify_cells()
+        self._build_grid()
 
     # ---- building -------------------------------------------------------------------------
 
@@ -197,7 +195,36 @@ class CloudMap:
         for border in (codes[0], codes[-1], codes[:, 0], codes[:, -1]):
             border[:] = BLOCKED | UNSUPPORTED
         self.codes = codes.reshape(-1)
-        self.code_bytes = self.codes.tobytes()
+
+    def _build_grid(self) -> None:
+        """The tuple the compiled queries read (planning/kernels.py), obstacle points included
+        cell by cell (sorted by grid cell, with each cell's first index)."""
+        rows, columns = self._cells(self.obstacle_points)
+        rows = np.clip(rows, 0, self.shape[0] - 1)
+        columns = np.clip(columns, 0, self.shape[1] - 1)
+        cells = rows * self.shape[1] + columns
+        order = np.argsort(cells, kind="stable")
+        counts = np.bincount(cells, minlength=self.shape[0] * self.shape[1])
+        cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.grid = (
+            self.codes,
+            int(self.shape[0]),
+            int(self.shape[1]),
+            float(self.origin[0]),
+            float(self.origin[1]),
+            float(self.inverse_resolution),
+            float(self.resolution),
+            float(self.half_diagonal),
+            np.ascontiguousarray(self.obstacle_witness),
+            np.ascontiguousarray(self.obstacle_distance),
+            np.ascontiguousarray(self.support_witness),
+            np.ascontiguousarray(self.support_distance),
+            np.ascontiguousarray(self.cell_support),
+            float(self.obstacle_radius),
+            float(self.support_radius),
+            np.ascontiguousarray(self.obstacle_points[order].reshape(-1, 2), dtype=np.float64),
+            cell_start,
+        )
 
     @cached_property
     def obstacle_tree(self) -> cKDTree | None:
@@ -205,16 +232,6 @@ class CloudMap:
         if len(self.obstacle_points) == 0:
             return None
         return cKDTree(self.obstacle_points, balanced_tree=False, compact_nodes=False)
-
-    @cached_property
-    def traversable_tree(self) -> cKDTree:
-        """KD-tree of the traversable representatives (xy)."""
-        return cKDTree(self.traversable_points, balanced_tree=False, compact_nodes=False)
-
-    @cached_property
-    def _support_lists(self) -> tuple[list[float], list[float]]:
-        """Per cell, its traversable representative's x and y (inf where empty), as lists."""
-        return self.cell_support[:, 0].tolist(), self.cell_support[:, 1].tolist()
 
     # ---- points ---------------------------------------------------------------------------
 
@@ -235,132 +252,10 @@ class CloudMap:
         center = (float(start[0]), float(start[1]))
         return StartRule(center, self.support_radius, self.robot_radius, escaping)
 
-    def codes_of(
-        self, points: np.ndarray, rule: StartRule | None = None, sharpen: bool = True
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(code, cell) of each point (K, 2): its cell's code, sharpened by the point's own
-        position unless `sharpen` is False, with the start rule applied."""
-        scaled = (points - self.origin) * self.inverse_resolution
-        # np.minimum/np.maximum: np.clip costs ~20 us a call in numpy 2.
-        rows = np.minimum(np.maximum(scaled[:, 1].astype(np.intp), 0), self.shape[0] - 1)
-        columns = np.minimum(np.maximum(scaled[:, 0].astype(np.intp), 0), self.shape[1] - 1)
-        cells = rows * self.shape[1] + columns
-        codes = self.codes[cells]
-        return (
-            self.sharpen(points, codes, cells, rule)
-            if sharpen
-            else self._apply(points, codes, rule)
-        ), cells
-
-    def sharpen(
-        self, points: np.ndarray, codes: np.ndarray, cells: np.ndarray, rule: StartRule | None
-    ) -> np.ndarray:
-        """Settle the unsure codes that a point's own position decides, then apply the rule."""
-        unsure = np.flatnonzero(((codes & UNSURE) != 0) & ((codes & INVALID) == 0))
-        if len(unsure):
-            codes = codes.copy()
-            codes[unsure] = self._sharpen(points[unsure], codes[unsure], cells[unsure])
-        return self._apply(points, codes, rule)
-
-    def _apply(self, points: np.ndarray, codes: np.ndarray, rule: StartRule | None) -> np.ndarray:
-        if rule is None:
-            return codes
-        offset = points - rule.center
-        squared = offset[:, 0] ** 2 + offset[:, 1] ** 2
-        waived = squared <= rule.support_radius**2
-        codes = codes.copy()
-        codes[waived] &= ~np.uint8(UNSUPPORTED | SUPPORT_UNSURE)
-        if rule.clearance is not None:
-            near = squared < rule.escape_radius**2
-            codes[near] = (codes[near] & ~np.uint8(BLOCKED)) | CLEARANCE_UNSURE
-        return codes
-
-    def _sharpen(self, points: np.ndarray, codes: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """Vectorised twin of `_sharpen_one`."""
-        width = self.shape[1]
-        centres = self.origin + (np.column_stack([cells % width, cells // width]) + 0.5) * (
-            self.resolution
-        )
-        slack = np.hypot(*(points - centres).T) + self.half_diagonal
-        pending = (codes & CLEARANCE_UNSURE) != 0
-        blocked = np.sum((points - self.obstacle_witness[cells]) ** 2, axis=1)
-        blocked = pending & (blocked <= self.obstacle_radius**2)
-        clear = pending & (self.obstacle_distance[cells] - slack > self.obstacle_radius)
-        codes = np.where(blocked, codes | BLOCKED, codes)
-        codes = np.where(blocked | clear, codes & ~np.uint8(CLEARANCE_UNSURE), codes)
-        pending = (codes & SUPPORT_UNSURE) != 0
-        supported = np.sum((points - self.support_witness[cells]) ** 2, axis=1)
-        supported = pending & (supported <= self.support_radius**2)
-        unsupported = pending & (self.support_distance[cells] - slack > self.support_radius)
-        codes = np.where(unsupported, codes | UNSUPPORTED, codes)
-        return np.where(supported | unsupported, codes & ~np.uint8(SUPPORT_UNSURE), codes)
-
-    def _sharpen_one(self, x: float, y: float, code: int, cell: int) -> int:
-        """Settle an unsure code by the point's witnesses (within: blocked / supported) and its
-        offset from the cell centre (the distance bound gets tighter: clear / unsupported)."""
-        width = self.shape[1]
-        centre_x = self.origin[0] + (cell % width + 0.5) * self.resolution
-        centre_y = self.origin[1] + (cell // width + 0.5) * self.resolution
-        slack = math.hypot(x - centre_x, y - centre_y) + self.half_diagonal
-        if code & CLEARANCE_UNSURE:
-            witness_x, witness_y = self.obstacle_witness[cell]
-            if (x - witness_x) ** 2 + (y - witness_y) ** 2 <= self.obstacle_radius**2:
-                return BLOCKED
-            if self.obstacle_distance[cell] - slack > self.obstacle_radius:
-                code &= ~CLEARANCE_UNSURE
-        if code & SUPPORT_UNSURE:
-            witness_x, witness_y = self.support_witness[cell]
-            if (x - witness_x) ** 2 + (y - witness_y) ** 2 <= self.support_radius**2:
-                code &= ~SUPPORT_UNSURE
-            elif self.support_distance[cell] - slack > self.support_radius:
-                return UNSUPPORTED
-        return code
-
-    def _supported_one(self, x: float, y: float) -> bool:
-        """Exact support of one point: scan the cells within the support radius (each holds at
-        most one traversable representative). Cheaper than one KD-tree call."""
-        radius, scale = self.support_radius, self.inverse_resolution
-        ox, oy, width = self.origin[0], self.origin[1], self.shape[1]
-        first_column = max(int((x - radius - ox) * scale), 0)
-        last_column = min(int((x + radius - ox) * scale), width - 1)
-        first_row = max(int((y - radius - oy) * scale), 0)
-        last_row = min(int((y + radius - oy) * scale), self.shape[0] - 1)
-        xs, ys = self._support_lists
-        limit = radius * radius
-        for row in range(first_row, last_row + 1):
-            base = row * width
-            for cell in range(base + first_column, base + last_column + 1):
-                dx, dy = xs[cell] - x, ys[cell] - y
-                if dx * dx + dy * dy <= limit:
-                    return True
-        return False
-
-    def resolve(
-        self, points: np.ndarray, codes: np.ndarray, rule: StartRule | None = None
-    ) -> np.ndarray:
-        """Exact validity of points from their codes; unsure ones go to the KD-trees."""
-        valid = (codes & INVALID) == 0
-        check = valid & ((codes & CLEARANCE_UNSURE) != 0)
-        if check.any() and self.obstacle_tree is not None:
-            radius = np.full(int(check.sum()), self.obstacle_radius)
-            if rule is not None and rule.clearance is not None:
-                offset = points[check] - rule.center
-                near = offset[:, 0] ** 2 + offset[:, 1] ** 2 < rule.escape_radius**2
-                radius[near] = max(rule.clearance * (1 - 1e-9) - 1e-9, 0.0)
-            hits = self.obstacle_tree.query_ball_point(points[check], radius, return_length=True)
-            valid[check] = hits == 0
-        check = valid & ((codes & SUPPORT_UNSURE) != 0)
-        if check.any():
-            hits = self.traversable_tree.query_ball_point(
-                points[check], self.support_radius, return_length=True
-            )
-            valid[check] = hits > 0
-        return valid
-
     def valid(self, points: np.ndarray, rule: StartRule | None = None) -> np.ndarray:
         """Validity (support and clearance) of each point (K, 2)."""
-        points = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        return self.resolve(points, self.codes_of(points, rule)[0], rule)
+        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=np.float64))[:, :2])
+        return kernels.points_valid(points, self.grid, rule_tuple(rule))
 
     # ---- segments -------------------------------------------------------------------------
 
@@ -372,104 +267,38 @@ class CloudMap:
 
     def segment_valid(self, start: Point, end: Point, rule: StartRule | None = None) -> bool:
         """Whether every sample of start -> end (start excluded) is valid."""
-        x0, y0 = float(start[0]), float(start[1])
-        dx, dy = float(end[0]) - x0, float(end[1]) - y0
-        count = max(1, math.ceil(math.hypot(dx, dy) / self.edge_resolution))
-        waive, cx, cy = 0.0, 0.0, 0.0  # support waived within sqrt(waive) of (cx, cy)
-        if rule is not None and _reaches(rule, x0, y0, x0 + dx, y0 + dy):
-            if rule.clearance is not None:
-                count = 9  # escaping: the vectorised path applies the relaxed clearance
-            waive, (cx, cy) = rule.support_radius**2, rule.center
-        if count > 8:
-            return bool(self.segments_valid(np.array([[x0, y0]]), (x0 + dx, y0 + dy), rule)[0])
-        # Short edges (every RRT extension): plain floats beat numpy's per-call cost.
-        scale = self.inverse_resolution
-        last_row, last_column, width = self.shape[0] - 1, self.shape[1] - 1, self.shape[1]
-        table, unsure = self.code_bytes, []
-        step_x, step_y = dx / count, dy / count
-        x, y = x0, y0
-        ox, oy = float(self.origin[0]), float(self.origin[1])
-        for _ in range(count):
-            x += step_x
-            y += step_y
-            row, column = int((y - oy) * scale), int((x - ox) * scale)
-            if not (0 <= row <= last_row and 0 <= column <= last_column):
-                return False  # beyond the grid
-            cell = row * width + column
-            code = table[cell]
-            if waive and (x - cx) ** 2 + (y - cy) ** 2 <= waive:
-                code &= ~(UNSUPPORTED | SUPPORT_UNSURE)
-            if code & UNSURE and not code & INVALID:
-                code = self._sharpen_one(x, y, code, cell)
-                if code & SUPPORT_UNSURE:
-                    if not self._supported_one(x, y):
-                        return False
-                    code &= ~SUPPORT_UNSURE
-            if code & INVALID:
-                return False
-            if code:
-                unsure.append((x, y))
-        if not unsure:
-            return True
-        codes = np.full(len(unsure), CLEARANCE_UNSURE, dtype=np.uint8)
-        return bool(self.resolve(np.array(unsure), codes).all())
+        return bool(
+            kernels.segment_valid(
+                float(start[0]),
+                float(start[1]),
+                float(end[0]),
+                float(end[1]),
+                self.edge_resolution,
+                self.grid,
+                rule_tuple(rule),
+            )
+        )
 
     def segments_valid(
         self, starts: np.ndarray, ends: np.ndarray, rule: StartRule | None = None
     ) -> np.ndarray:
-        """Validity (K,) of each segment starts[i] -> ends[i] (ends may be one shared point).
-
-        Staged so that work stops early: every 4th sample's cell code rejects most failing long
-        segments, all samples' cell codes most of the rest, the points' own positions settle
-        most unsure ones, and only what is left goes to the KD-trees."""
-        starts = np.atleast_2d(starts)
-        delta = np.broadcast_to(ends, starts.shape) - starts
-        counts = np.ceil(np.hypot(delta[:, 0], delta[:, 1]) / self.edge_resolution)
-        counts = np.maximum(counts.astype(np.intp), 1)
-        valid = np.zeros(len(counts), dtype=bool)
-        alive = np.arange(len(counts))
-        if counts.sum() > 64:  # a coarse pass: each of its samples is also a fine one
-            coarse = counts // 4
-            samples, segment, _ = _sample(starts, delta, counts, coarse, stride=4)
-            codes = self.codes_of(samples, rule, sharpen=False)[0]
-            invalid = np.bincount(segment[(codes & INVALID) != 0], minlength=len(counts))
-            alive = np.flatnonzero(invalid == 0)
-            if len(alive) == 0:
-                return valid
-        samples, segment, offsets = _sample(
-            starts[alive], delta[alive], counts[alive], counts[alive]
+        """Validity (K,) of each segment starts[i] -> ends[i] (ends may be one shared point)."""
+        starts = np.ascontiguousarray(np.atleast_2d(np.asarray(starts, dtype=np.float64)))
+        ends = np.ascontiguousarray(np.atleast_2d(np.asarray(ends, dtype=np.float64)))
+        return kernels.segments_valid(
+            starts, ends, self.edge_resolution, self.grid, rule_tuple(rule)
         )
-        codes, cells = self.codes_of(samples, rule, sharpen=False)
-        combined = np.bitwise_or.reduceat(codes, offsets)
-        open_ = ((combined & INVALID) == 0) & (combined != 0)
-        if open_.any():
-            pick = np.flatnonzero(open_[segment])
-            codes[pick] = self.sharpen(samples[pick], codes[pick], cells[pick], rule)
-            combined = np.bitwise_or.reduceat(codes, offsets)
-            open_ = ((combined & INVALID) == 0) & (combined != 0)
-        good = combined == 0
-        if open_.any():
-            pick = np.flatnonzero(open_[segment] & (codes != 0))
-            resolved = self.resolve(samples[pick], codes[pick], rule)
-            failures = np.bincount(segment[pick][~resolved], minlength=len(alive))
-            good |= open_ & (failures == 0)
-        valid[alive] = good
-        return valid
 
 
-def _reaches(rule: StartRule, x0: float, y0: float, x1: float, y1: float) -> bool:
-    """Whether a short segment (<= 0.8 m) may come within the rule's radii of the start."""
-    cx, cy = rule.center
-    reach = (rule.escape_radius if rule.clearance is not None else rule.support_radius) + 0.5
-    return min((x0 - cx) ** 2 + (y0 - cy) ** 2, (x1 - cx) ** 2 + (y1 - cy) ** 2) < reach**2
-
-
-def _sample(
-    starts: np.ndarray, delta: np.ndarray, counts: np.ndarray, taken: np.ndarray, stride: int = 1
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Samples k * stride / counts[i] (k = 1 .. taken[i]) of each segment starts[i] + t delta[i]:
-    (points, segment index of each, offset of each segment's first sample)."""
-    offsets = np.cumsum(taken) - taken
-    segment = np.repeat(np.arange(len(taken)), taken)
-    fractions = (np.arange(len(segment)) - offsets[segment] + 1) * stride / counts[segment]
-    return starts[segment] + fractions[:, None] * delta[segment], segment, offsets
+def rule_tuple(rule: StartRule | None) -> tuple[bool, float, float, float, float, float]:
+    """A start rule as the compiled queries read it (planning/kernels.py)."""
+    if rule is None:
+        return (False, 0.0, 0.0, 0.0, 0.0, -1.0)
+    return (
+        True,
+        float(rule.center[0]),
+        float(rule.center[1]),
+        float(rule.support_radius) ** 2,
+        float(rule.escape_radius) ** 2,
+        -1.0 if rule.clearance is None else float(rule.clearance),
+    )

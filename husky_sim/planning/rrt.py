@@ -20,9 +20,8 @@ The start: support is waived within epsilon of it, and a start inside the obstac
 robot brushed past something) may only move away: within robot_radius of it a point is accepted
 when no closer to an obstacle than the start itself (`start_escape`).
 
-Speed: nearest nodes are found for batches of targets in one numpy call and the goal connections
-of a batch's new nodes are checked together; both give exactly the tree of the one-at-a-time
-algorithm (the tree is cut back to the first node that connects), only faster.
+Speed: the single-tree search is one compiled loop (kernels.grow_tree) over the map's compiled
+queries; RRT-Connect stays in Python over the same queries.
 """
 
 from __future__ import annotations
@@ -36,7 +35,8 @@ import numpy as np
 
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
-from husky_sim.planning.cloud_map import CloudMap, StartRule, as_point
+from husky_sim.planning import kernels
+from husky_sim.planning.cloud_map import CloudMap, StartRule, as_point, rule_tuple
 
 
 @dataclass(frozen=True)
@@ -175,9 +175,6 @@ def plan_rrt_on_map(
     )
 
 
-_BATCH = 32  # targets per speculative batch (see `_grow`)
-
-
 class _Tree:
     """Preallocated node arrays with brute-force nearest search (about 10 us at 1000 nodes)."""
 
@@ -219,17 +216,6 @@ class _Tree:
         return np.column_stack([self.xs[chain], self.ys[chain]])
 
 
-def _draw_targets(
-    rng: np.random.Generator, points: np.ndarray, goal: np.ndarray, goal_bias: float, count: int
-) -> np.ndarray:
-    """`count` targets (count, 2): traversable points, or the goal with probability goal_bias."""
-    use_goal = rng.random(count) < goal_bias
-    # Scaled uniforms, not rng.integers: the latter costs ~40 us a call here.
-    targets = points[(rng.random(count) * len(points)).astype(np.intp)]
-    targets[use_goal] = goal
-    return targets
-
-
 class _TargetStream:
     """One target at a time from blocks drawn up front (numpy calls cost more than the draws)."""
 
@@ -268,37 +254,6 @@ def _extend(
     return tree.add(new[0], new[1], near)
 
 
-class _Batch:
-    """Nearest nodes for a batch of targets in one vectorised call.
-
-    Each target's nearest node is computed against the tree as it stood before the batch; a node
-    added earlier in the same batch replaces it when strictly nearer. The tree therefore grows
-    exactly as one target at a time would grow it, at a fraction of numpy's per-call cost.
-    """
-
-    def __init__(self, tree: _Tree, targets: np.ndarray) -> None:
-        self.tree, self.targets, self.frozen = tree, targets, tree.size
-        dx = tree.xs[: tree.size][None, :] - targets[:, :1]
-        dy = tree.ys[: tree.size][None, :] - targets[:, 1:]
-        squared = dx * dx + dy * dy
-        self.near = squared.argmin(1)
-        self.near_squared = squared[np.arange(len(targets)), self.near]
-        self.target_list = targets.tolist()
-
-    def nearest(self, index: int) -> tuple[int, tuple[float, float]]:
-        """(nearest node, target xy) for target `index`."""
-        tree = self.tree
-        x, y = self.target_list[index]
-        best, best_squared = int(self.near[index]), float(self.near_squared[index])
-        xs, ys = tree.x_list, tree.y_list
-        for node in range(self.frozen, tree.size):
-            dx, dy = xs[node] - x, ys[node] - y
-            squared = dx * dx + dy * dy
-            if squared < best_squared:
-                best, best_squared = node, squared
-        return best, (x, y)
-
-
 def _grow(
     tree: _Tree,
     goal: np.ndarray,
@@ -308,47 +263,35 @@ def _grow(
     config: RrtConfig,
     rule: StartRule | None,
 ) -> tuple[int, bool, int]:
-    """Single-tree RRT with goal connection; returns (end node, goal reached, iterations).
+    """Single-tree RRT with goal connection (kernels.grow_tree); (end node, reached, iterations).
 
-    Targets come in batches of `_BATCH` (`_Batch`); the goal connections of a batch's new nodes
-    are checked in one vectorised call and, on a success, the tree is cut back to the first
-    connecting node: the result is the one of checking after every extension, only cheaper.
+    All max_iterations targets are drawn up front (two uniform draws each: goal or not, which
+    traversable point), so the random stream consumed never depends on the tree.
     """
-    connect = config.connect_to_goal and goal_visible
-    tolerance2 = config.goal_tolerance**2
-    start = tree.point(0)
-    if connect and cloud_map.segment_valid(start, goal, rule):
-        return tree.add(goal[0], goal[1], 0), True, 0
-    iteration = 0
-    while iteration < config.max_iterations:
-        count = min(_BATCH, config.max_iterations - iteration)
-        targets = _draw_targets(rng, cloud_map.traversable_points, goal, config.goal_bias, count)
-        batch = _Batch(tree, targets)
-        pending: list[tuple[int, int]] = []  # (node, iteration) awaiting the goal check
-        near_goal = full = False
-        for index in range(count):
-            iteration += 1
-            near, target = batch.nearest(index)
-            new = _extend(tree, near, target, cloud_map, config.epsilon, rule)
-            if new < 0:
-                continue
-            pending.append((new, iteration))
-            offset = (tree.x_list[new] - goal[0], tree.y_list[new] - goal[1])
-            near_goal = offset[0] ** 2 + offset[1] ** 2 <= tolerance2
-            full = tree.size >= config.max_nodes
-            if near_goal or full:
-                break
-        if connect and pending:
-            nodes = [node for node, _ in pending]
-            starts = np.column_stack([tree.xs[nodes], tree.ys[nodes]])
-            joins = np.flatnonzero(cloud_map.segments_valid(starts, goal, rule))
-            if len(joins):
-                node, when = pending[int(joins[0])]
-                tree.truncate(node + 1)
-                return tree.add(goal[0], goal[1], node), True, when
-        if near_goal or full:
-            return pending[-1][0], near_goal, iteration
-    return 0, False, iteration
+    count = config.max_iterations
+    use_goal = rng.random(count) < config.goal_bias
+    points = cloud_map.traversable_points
+    # Scaled uniforms, not rng.integers: the latter costs ~40 us a call here.
+    targets = points[(rng.random(count) * len(points)).astype(np.intp)]
+    targets[use_goal] = goal
+    size, end, reached, iterations = kernels.grow_tree(
+        tree.xs,
+        tree.ys,
+        tree.parents,
+        np.ascontiguousarray(targets),
+        float(goal[0]),
+        float(goal[1]),
+        config.connect_to_goal and goal_visible,
+        config.epsilon,
+        config.goal_tolerance,
+        config.max_nodes,
+        cloud_map.edge_resolution,
+        cloud_map.grid,
+        rule_tuple(rule),
+    )
+    tree.size = size
+    tree.x_list, tree.y_list = tree.xs[:size].tolist(), tree.ys[:size].tolist()
+    return end, reached, iterations
 
 
 def _grow_connect(

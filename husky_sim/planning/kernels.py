@@ -1,0 +1,217 @@
+"""Compiled (numba) queries of a CloudMap and the single-tree RRT loop over them.
+
+`CloudMap` (cloud_map.py) rasterises the two clouds; these loops answer its questions exactly:
+
+    grid  = (codes, rows, columns, origin_x, origin_y, inverse_resolution, resolution,
+             half_diagonal, obstacle_witness, obstacle_distance, support_witness,
+             support_distance, cell_support, obstacle_radius, support_radius,
+             obstacle_points, obstacle_cell_start)
+    rule  = (active, centre_x, centre_y, waive_squared, escape_squared, escape_clearance)
+
+`point_valid` reads the cell code; unsure cells are settled by the point's witnesses and offset,
+then by an exact scan (the support representatives of the cells within the support radius, or
+the obstacle points of the cells within the clearance radius, held cell by cell). The start
+rule waives support within sqrt(waive_squared) of the start and, when escape_clearance >= 0,
+requires within sqrt(escape_squared) only that a point be no closer to an obstacle than the
+start. Answers equal plain KD-tree queries on the map's clouds (tests/test_rrt.py).
+
+Compiled once per machine (`cache=True`), single-threaded: the same inputs give the same tree.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+BLOCKED = 1
+CLEARANCE_UNSURE = 2
+UNSUPPORTED = 4
+SUPPORT_UNSURE = 8
+
+
+@numba.njit(cache=True, nogil=True)
+def _obstacle_within(x: float, y: float, radius: float, grid) -> bool:
+    """Whether an obstacle point lies within `radius` (<=) of (x, y)."""
+    rows, columns = grid[1], grid[2]
+    ox, oy, scale = grid[3], grid[4], grid[5]
+    points, starts = grid[15], grid[16]
+    first_column = max(int((x - radius - ox) * scale), 0)
+    last_column = min(int((x + radius - ox) * scale), columns - 1)
+    first_row = max(int((y - radius - oy) * scale), 0)
+    last_row = min(int((y + radius - oy) * scale), rows - 1)
+    limit = radius * radius
+    for row in range(first_row, last_row + 1):
+        base = row * columns
+        for k in range(starts[base + first_column], starts[base + last_column + 1]):
+            dx, dy = points[k, 0] - x, points[k, 1] - y
+            if dx * dx + dy * dy <= limit:
+                return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _supported(x: float, y: float, grid) -> bool:
+    """Whether a traversable representative lies within the support radius (<=) of (x, y)."""
+    rows, columns = grid[1], grid[2]
+    ox, oy, scale = grid[3], grid[4], grid[5]
+    support, radius = grid[12], grid[14]
+    first_column = max(int((x - radius - ox) * scale), 0)
+    last_column = min(int((x + radius - ox) * scale), columns - 1)
+    first_row = max(int((y - radius - oy) * scale), 0)
+    last_row = min(int((y + radius - oy) * scale), rows - 1)
+    limit = radius * radius
+    for row in range(first_row, last_row + 1):
+        base = row * columns
+        for cell in range(base + first_column, base + last_column + 1):
+            dx, dy = support[cell, 0] - x, support[cell, 1] - y
+            if dx * dx + dy * dy <= limit:
+                return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def point_valid(x: float, y: float, grid, rule) -> bool:
+    """Support and clearance of one point (world xy, m); see the module docstring."""
+    codes, rows, columns = grid[0], grid[1], grid[2]
+    ox, oy, scale, resolution, half_diagonal = grid[3], grid[4], grid[5], grid[6], grid[7]
+    row_f, column_f = (y - oy) * scale, (x - ox) * scale
+    if not (row_f >= 0.0 and column_f >= 0.0 and row_f < rows and column_f < columns):
+        return False  # beyond the grid: no seen ground within the support radius
+    row, column = int(row_f), int(column_f)
+    cell = row * columns + column
+    code = codes[cell]
+    waived = escaping = False
+    if rule[0]:
+        squared = (x - rule[1]) ** 2 + (y - rule[2]) ** 2
+        waived = squared <= rule[3]
+        escaping = rule[5] >= 0.0 and squared < rule[4]
+    slack = -1.0
+    if escaping:
+        if _obstacle_within(x, y, max(rule[5] * (1 - 1e-9) - 1e-9, 0.0), grid):
+            return False
+    elif code & BLOCKED:
+        return False
+    elif code & CLEARANCE_UNSURE:
+        radius = grid[13]
+        witness = grid[8]
+        if (x - witness[cell, 0]) ** 2 + (y - witness[cell, 1]) ** 2 <= radius * radius:
+            return False
+        centre_x = ox + (column + 0.5) * resolution
+        centre_y = oy + (row + 0.5) * resolution
+        slack = math.hypot(x - centre_x, y - centre_y) + half_diagonal
+        if not grid[9][cell] - slack > radius and _obstacle_within(x, y, radius, grid):
+            return False
+    if waived:
+        return True
+    if code & UNSUPPORTED:
+        return False
+    if code & SUPPORT_UNSURE:
+        radius = grid[14]
+        witness = grid[10]
+        if (x - witness[cell, 0]) ** 2 + (y - witness[cell, 1]) ** 2 <= radius * radius:
+            return True
+        if slack < 0.0:
+            centre_x = ox + (column + 0.5) * resolution
+            centre_y = oy + (row + 0.5) * resolution
+            slack = math.hypot(x - centre_x, y - centre_y) + half_diagonal
+        if grid[11][cell] - slack > radius:
+            return False
+        return _supported(x, y, grid)
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_valid(
+    x0: float, y0: float, x1: float, y1: float, edge_resolution: float, grid, rule
+) -> bool:
+    """Whether every sample of (x0, y0) -> (x1, y1), at most edge_resolution apart, start
+    excluded, is valid (samples k / n of the way, k = 1 .. n)."""
+    dx, dy = x1 - x0, y1 - y0
+    count = max(1, math.ceil(math.hypot(dx, dy) / edge_resolution))
+    for k in range(1, count + 1):
+        fraction = k / count
+        if not point_valid(x0 + fraction * dx, y0 + fraction * dy, grid, rule):
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def points_valid(points: np.ndarray, grid, rule) -> np.ndarray:
+    """point_valid of each row of points (K, 2)."""
+    valid = np.empty(points.shape[0], dtype=np.bool_)
+    for i in range(points.shape[0]):
+        valid[i] = point_valid(points[i, 0], points[i, 1], grid, rule)
+    return valid
+
+
+@numba.njit(cache=True, nogil=True)
+def segments_valid(
+    starts: np.ndarray, ends: np.ndarray, edge_resolution: float, grid, rule
+) -> np.ndarray:
+    """segment_valid of starts[i] -> ends[i] (ends (K, 2), or (1, 2) shared by all)."""
+    valid = np.empty(starts.shape[0], dtype=np.bool_)
+    shared = ends.shape[0] == 1
+    for i in range(starts.shape[0]):
+        e = 0 if shared else i
+        valid[i] = segment_valid(
+            starts[i, 0], starts[i, 1], ends[e, 0], ends[e, 1], edge_resolution, grid, rule
+        )
+    return valid
+
+
+@numba.njit(cache=True, nogil=True)
+def grow_tree(
+    xs: np.ndarray,
+    ys: np.ndarray,
+    parents: np.ndarray,
+    targets: np.ndarray,
+    goal_x: float,
+    goal_y: float,
+    connect: bool,
+    step: float,
+    goal_tolerance: float,
+    max_nodes: int,
+    edge_resolution: float,
+    grid,
+    rule,
+) -> tuple[int, int, bool, int]:
+    """Single-tree RRT from node 0 (xs, ys, parents preallocated, > max_nodes long).
+
+    Target i (targets (K, 2), the goal where drawn so) pulls the nearest node one step of at
+    most `step` toward it; a valid edge adds the node, and (connect) the planner then tries the
+    straight edge to the goal, which on success ends the search with the goal as a node.
+    Returns (tree size, end node, goal reached, iterations): the search also ends at a node
+    within goal_tolerance of the goal, or when the tree holds max_nodes nodes.
+    """
+    size = 1
+    tolerance_squared = goal_tolerance * goal_tolerance
+    if connect and segment_valid(xs[0], ys[0], goal_x, goal_y, edge_resolution, grid, rule):
+        xs[1], ys[1], parents[1] = goal_x, goal_y, 0
+        return 2, 1, True, 0
+    for iteration in range(targets.shape[0]):
+        tx, ty = targets[iteration, 0], targets[iteration, 1]
+        near, best = 0, np.inf
+        for node in range(size):
+            squared = (xs[node] - tx) ** 2 + (ys[node] - ty) ** 2
+            if squared < best:
+                near, best = node, squared
+        length = math.sqrt(best)
+        if length < 1e-9:
+            continue
+        scale = min(1.0, step / length)
+        x, y = xs[near] + (tx - xs[near]) * scale, ys[near] + (ty - ys[near]) * scale
+        if not segment_valid(xs[near], ys[near], x, y, edge_resolution, grid, rule):
+            continue
+        new = size
+        xs[new], ys[new], parents[new] = x, y, near
+        size += 1
+        if connect and segment_valid(x, y, goal_x, goal_y, edge_resolution, grid, rule):
+            xs[size], ys[size], parents[size] = goal_x, goal_y, new
+            return size + 1, size, True, iteration + 1
+        if (x - goal_x) ** 2 + (y - goal_y) ** 2 <= tolerance_squared:
+            return size, new, True, iteration + 1
+        if size >= max_nodes:
+            return size, new, False, iteration + 1
+    return size, 0, False, targets.shape[0]
