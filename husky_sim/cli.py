@@ -32,9 +32,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="husky-sim", description=__doc__.splitlines()[0])
     verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
-    run = verbs.add_parser("run", help="run a scenario headless (default: the obstacle course)")
+    run = verbs.add_parser(
+        "run", help="run a scenario headless (default: navigating the obstacle course)"
+    )
     run.add_argument(
-        "scenario", nargs="?", help="scenario YAML (default: the embedded obstacle course)"
+        "scenario",
+        nargs="?",
+        help="scenario YAML (default: worlds/scenarios/obstacle_navigation.yaml)",
+    )
+    run.add_argument(
+        "--duration", type=float, help="simulated seconds (overrides the scenario's duration)"
     )
     _add_output_options(run)
 
@@ -64,7 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("name", choices=EXPERIMENTS, help="which experiment")
     experiment.add_argument("--out", help="output folder (default runs/experiments/<name>/)")
     experiment.add_argument(
-        "--modes", default="kinematic,physics", help="controllers: kinematic and/or physics"
+        "--modes",
+        help="controllers: kinematic,physics (default both); "
+        "obstacles: stop_and_plan,continuous (default both)",
+    )
+    experiment.add_argument(
+        "--scenario", help="obstacles: a navigator scenario YAML (default the obstacle course)"
     )
     experiment.add_argument("--seed", type=int, default=0, help="noise seed")
     experiment.add_argument("--seeds", type=int, default=1, help="obstacles: seeded variants")
@@ -150,6 +162,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from husky_sim.scenario import DEFAULT_SCENARIO, load_scenario
 
     scenario = _seeded(load_scenario(args.scenario or DEFAULT_SCENARIO), args.seed)
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise InputError(
+                f"--duration: expected a positive number of seconds, got {args.duration}"
+            )
+        scenario = replace(scenario, duration=args.duration)
     out_dir, record = _out_dir(args, scenario), not args.no_record
     if scenario.navigator is not None:
         from husky_sim.navigation.navigator import run_navigation
@@ -320,7 +338,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         from husky_sim.experiments.controllers import run_controllers_experiment
         from husky_sim.experiments.physics import physics_runner
 
-        modes = tuple(mode.strip() for mode in args.modes.split(",") if mode.strip())
+        modes = _modes(args.modes, ("kinematic", "physics"))
         metrics = run_controllers_experiment(out, modes=modes, physics_runner=physics_runner)
         passed = all(
             check.get("lyapunov_beats_pd_everywhere", True) for check in metrics["checks"].values()
@@ -331,12 +349,19 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         metrics = run_route_experiment(out, seed=args.seed)
         passed = all(row["success"] for row in metrics["rows"])
     elif args.name == "obstacles":
-        from husky_sim.experiments.obstacles import run_obstacles_experiment
+        from husky_sim.experiments.obstacles import MODES, SCENARIO, run_obstacles_experiment
 
         if args.seeds < 1:
             raise InputError(f"--seeds: expected a positive integer, got {args.seeds}")
-        metrics = run_obstacles_experiment(out, seeds=args.seeds)
-        passed = all(row["success"] for row in metrics["rows"])
+        scenario = Path(args.scenario) if args.scenario else SCENARIO
+        if not scenario.is_file():
+            raise InputError(f"--scenario: file not found: {args.scenario}")
+        modes = _modes(args.modes, MODES)
+        metrics = run_obstacles_experiment(out, seeds=args.seeds, modes=modes, scenario=scenario)
+        # The issue's bar: >= 95 % success in every mode, no collision in any run.
+        passed = min(metrics["success_rate"].values()) >= 0.95 and not any(
+            row["collisions"] for row in metrics["rows"]
+        )
     else:
         from husky_sim.experiments.campus import run_campus_experiment
 
@@ -345,6 +370,17 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     print((out / "table.md").read_text(), end="")
     print(f"outputs         {out}/ (table.md, table.csv, metrics.json, figures)")
     return EXIT_OK if passed else EXIT_FAILED
+
+
+def _modes(text: str | None, known: tuple[str, ...]) -> tuple[str, ...]:
+    """The --modes list (default: all `known`), each checked."""
+    if text is None:
+        return known
+    modes = tuple(mode.strip() for mode in text.split(",") if mode.strip())
+    unknown = [mode for mode in modes if mode not in known]
+    if unknown or not modes:
+        raise InputError(f"--modes: expected some of {', '.join(known)}, got {text!r}")
+    return modes
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

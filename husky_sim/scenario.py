@@ -19,7 +19,7 @@ from husky_sim.sim.simulation import SimulationConfig, StartPose
 from husky_sim.sim.world_config import WorldConfig, load_world, world_from_mapping
 
 WORLDS_DIR = Path(__file__).resolve().parents[1] / "worlds"
-DEFAULT_SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_course.yaml"
+DEFAULT_SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"  # the headline
 
 
 @dataclass(frozen=True)

@@ -161,17 +161,23 @@ def test_bad_input_leaves_earlier_outputs_intact(tmp_path):
 
 
 def test_run_default_scenario_and_console_script(tmp_path):
+    """The default is the obstacle-course navigation; its first 60 s reach the first waypoint
+    (the whole loop is `husky-sim experiment obstacles`). A cut-short mission is a failure."""
     out = tmp_path / "default"
     result = subprocess.run(
-        [sys.executable, "-m", "husky_sim.cli", "run", "--out", str(out), "--no-record"],
+        [sys.executable, "-m", "husky_sim.cli", "run", "--duration", "60", "--out", str(out),
+         "--no-record"],
         capture_output=True,
         text=True,
         timeout=300,
-    )
-    assert result.returncode == 0, result.stderr
+    )  # fmt: skip
+    assert result.returncode == 1, result.stderr
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["scenario"] == "obstacle_course" and metrics["collisions"] == 0
+    assert metrics["scenario"] == "obstacle_navigation" and metrics["collisions"] == 0
+    assert metrics["reason"] == "timeout" and metrics["sim_time_s"] == pytest.approx(60, abs=0.2)
+    assert metrics["waypoints_reached"] >= 1 and metrics["plans"] >= 2
     assert metrics["real_time_factor"] > 1.0
+    assert main(["run", "--duration", "nan", "--out", str(out)]) == 2
 
 
 def test_view_fails_clearly_headless(monkeypatch, capsys):

@@ -53,3 +53,30 @@ def test_route_variants_reverse_recover_and_heading_sources():
     assert variants["follow_reverse"].mission.route.follow_reverse
     assert variants["recover_route"].mission.route.recover_route
     assert {v.heading.source for v in variants.values()} == {"gnss", "fused", "imu"}
+
+
+@pytest.mark.slow
+def test_obstacles_experiment_on_a_small_course_over_jittered_seeds(tmp_path, capsys):
+    scenario = tmp_path / "course.yaml"
+    scenario.write_text(
+        "name: small_course\nduration: 200\n"
+        "world: {size: [30, 30], obstacles: [{type: wall, pos: [0, 0], yaw: 90, "
+        "size: [4, 0.3, 1.5]}]}\n"
+        "start: {x: -6, y: 0, yaw: 0}\n"
+        "mission: {route: {waypoints_xy: [[6, 0]]}, precision: 0.5, stuck_time_s: 30}\n"
+        "heading: {source: gnss}\n"
+        "navigator: {classifier: ground_truth}\n"
+    )
+    out = tmp_path / "obstacles"
+    argv = ["experiment", "obstacles", "--scenario", str(scenario), "--out", str(out)]
+    assert main([*argv, "--modes", "continuous", "--seeds", "2"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success_rate"] == {"continuous": 1.0} and len(metrics["rows"]) == 2
+    assert all(row["collisions"] == 0 and row["waypoints"] == "1/1" for row in metrics["rows"])
+    first, second = metrics["rows"]
+    assert first["time_s"] != second["time_s"]  # seed 1: other noise, the wall jittered
+    for name in ("table.md", "table.csv", "continuous_loop.png", "continuous_rrt_tree.png"):
+        assert (out / name).is_file(), name
+    assert "success rate, continuous: 100 % of 2 seed(s)" in capsys.readouterr().out
+    assert main([*argv, "--modes", "teleport"]) == 2
+    assert main([*argv[:2], "--scenario", str(tmp_path / "missing.yaml")]) == 2

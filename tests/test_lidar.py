@@ -338,3 +338,30 @@ def test_lidar_backends_agree(primitives):
     fast, exact = clouds[0].points[first], clouds[1].points[second]
     assert np.mean(fast["geom"] == exact["geom"]) > 0.998
     assert np.mean(np.abs(fast["range"] - exact["range"]) < 0.02) > 0.99
+
+
+def test_planes_are_hit_exactly_from_the_front_and_within_their_half_sizes():
+    from husky_sim.sensors import kernels
+
+    # A plane at z = 1 facing up, 2 m x 4 m half sizes; and an unbounded one at z = 0.
+    planes = np.array(
+        [[0, 0, 1, 1, 0, 0, 0, 1, 0, 0, 0, 1, 2, 4], [0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0]],
+        dtype=np.float64,
+    )
+    rays = np.array(
+        [
+            [0, 0, 3, 0, 0, -1],  # down onto the finite plane: 2 m
+            [3, 0, 3, 0, 0, -1],  # beyond its x half size: the unbounded one, 3 m
+            [0, 3.5, 3, 0, 0, -1],  # within the y half size: 2 m
+            [0, 0, 0.5, 0, 0, 1],  # from below, upward: one-sided, a miss
+            [500, 0, 1, 0.6, 0, -0.8],  # slanted onto the unbounded plane: 1.25 m
+        ],
+        dtype=np.float32,
+    )
+    t_hit = np.full(len(rays), np.inf, dtype=np.float32)
+    geometry = np.full(len(rays), 0xFFFFFFFF, dtype=np.uint32)
+    normals = np.zeros((len(rays), 3), dtype=np.float32)
+    kernels.hit_planes(rays, t_hit, geometry, normals, planes, np.array([7, 9], np.uint32))
+    np.testing.assert_allclose(t_hit, [2.0, 3.0, 2.0, np.inf, 1.25], rtol=1e-6)
+    assert geometry.tolist() == [7, 9, 7, 0xFFFFFFFF, 9]
+    np.testing.assert_allclose(normals[0], [0, 0, 1])

@@ -52,3 +52,28 @@ def test_navigator_needs_a_mission(tmp_path, capsys):
     path.write_text("navigator: {mode: stop_and_plan}\n")
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
     assert "navigator: needs a mission" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_continuous_mode_keeps_a_clear_path_and_detours_without_collision(tmp_path):
+    wall = "{type: wall, pos: [0, 0], yaw: 90, size: [4, 0.3, 1.5]}"
+    out = tmp_path / "out"
+    extra = "navigator: {mode: continuous, classifier: ground_truth, replan_period_s: 2.0}\n"
+    scenario = (
+        write(tmp_path, wall, "[[6, 0]]")
+        .read_text()
+        .replace(
+            "navigator: {classifier: ground_truth, path_spacing_m: 1.5, path_precision_m: 0.5}\n",
+            extra,
+        )
+    )
+    (tmp_path / "continuous.yaml").write_text(scenario)
+    assert main(["run", str(tmp_path / "continuous.yaml"), "--out", str(out), "--no-record"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] and metrics["collisions"] == 0 and metrics["mode"] == "continuous"
+    assert metrics["distance_m"] > 12.5
+    # Every 2 s either a clear-path check of the kept path or a new plan: far fewer plans
+    # than re-plan periods once a path reaches the goal.
+    periods = metrics["sim_time_s"] / 2.0
+    assert metrics["path_checks"] >= 3 and metrics["plans"] < 0.5 * periods
+    assert metrics["path_checks"] + metrics["plans"] >= 0.8 * periods

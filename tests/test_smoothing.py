@@ -8,7 +8,7 @@ from scipy.spatial import cKDTree
 
 from husky_sim.errors import InputError
 from husky_sim.planning.rrt import RrtConfig, build_cloud_map, plan_rrt_on_map
-from husky_sim.planning.smoothing import SmoothingConfig, resample, smooth_path
+from husky_sim.planning.smoothing import SmoothingConfig, decimate, resample, smooth_path
 
 WALL = (7.0, 7.3, -5.0, 1.5)
 START, GOAL = np.array([0.0, 0.0]), np.array([14.0, 0.0])
@@ -119,3 +119,21 @@ def test_degenerate_and_bad_paths(scene):
         smooth_path(np.zeros((0, 2)), cloud_map)
     with pytest.raises(InputError, match="path"):
         smooth_path(np.array([[0.0, np.nan], [1.0, 0.0]]), cloud_map)
+
+
+def test_decimate_keeps_points_about_spacing_apart_and_never_cuts_into_the_margin(scene):
+    obstacles, config, cloud_map = scene
+    straight = resample(np.array([[0.0, 0.0], [5.0, 0.0]]), 0.2)
+    kept = decimate(straight, 1.5, cloud_map)
+    np.testing.assert_allclose(kept[[0, -1]], straight[[0, -1]])
+    steps = np.diff(kept[:, 0])  # the first vertex at or past each 1.5 m, vertices 0.2 m apart
+    assert np.all((steps[:-1] > 1.5 - 0.2 - 1e-9) & (steps[:-1] < 1.5 + 0.2 + 1e-9))
+    assert len(decimate(straight[:2], 1.5, cloud_map)) == 2
+    # Around the wall's top end with 1.1 m clearance: 3 m chords would cut the corner.
+    hug = resample(np.array([[4.0, 0.5], [5.9, 2.6], [8.4, 2.6], [10.0, 0.5]]), 0.2)
+    coarse = decimate(hug, 3.0, cloud_map)
+    assert len(coarse) < len(hug)
+    assert cKDTree(obstacles).query(dense(coarse))[0].min() > config.robot_radius
+    rule = cloud_map.start_rule(coarse[0])
+    assert cloud_map.segments_valid(coarse[:-1], coarse[1:], rule).all()
+    assert not cloud_map.segment_valid(hug[0], hug[-1])  # the straight cut is not valid

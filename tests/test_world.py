@@ -11,6 +11,7 @@ from husky_sim.sim.world_config import (
     ScatterConfig,
     TerrainConfig,
     WorldConfig,
+    jittered,
     load_world,
 )
 
@@ -85,3 +86,15 @@ def test_obstacle_course_has_the_route_obstacles():
         angle = np.radians(30 * k)
         x, y = 18 * np.cos(angle), 18 * np.sin(angle)
         assert all(np.hypot(o.x - x, o.y - y) > o.footprint_radius + 0.5 for o in world.obstacles)
+
+
+def test_jittered_variants_are_seeded_small_moves_of_the_placed_obstacles():
+    world = load_world(WORLDS_DIR / "obstacle_course.yaml")
+    first, again = (jittered(world, np.random.default_rng([3, 1000])) for _ in range(2))
+    other = jittered(world, np.random.default_rng([4, 1000]))
+    assert first == again and first != other and first.seed != world.seed
+    assert len(first.obstacles) == len(world.obstacles)
+    for before, after in zip(world.obstacles, first.obstacles, strict=True):
+        assert before.type == after.type and before.extents == after.extents
+        assert max(abs(a - b) for a, b in zip(before.pos, after.pos, strict=True)) <= 0.5
+        assert 0 < abs(after.yaw - before.yaw) <= np.radians(10.0)

@@ -1,6 +1,8 @@
 """Experiment `obstacles` (thesis Figs 8.8-8.11): the 12-waypoint loop through the obstacle course.
 
-Both navigator modes (stop_and_plan, continuous), optionally over several seeds. Reports
+Both navigator modes (stop_and_plan, continuous), optionally over several seeds: seed 0 is the
+published world, seed s > 0 a variant with its own sensor noise and plan streams and every placed
+obstacle jittered (up to 0.5 m and 10 degrees, `world_config.jittered`) and new scatter. Reports
 waypoints reached/skipped, the three cases' counts, collisions, time, plan and classify times,
 XTE to the global route; figures of a classified cloud with its goal, an RRT tree with its path,
 a detour, a not-reached-then-replanned plan, and the driven loop over the world map.
@@ -15,35 +17,53 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from husky_sim.errors import InputError
 from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
 from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
+from husky_sim.sim.world_config import jittered
 
 SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"
 MODES = ("stop_and_plan", "continuous")
+_JITTER_STREAM = 1000
 
 
-def run_obstacles_experiment(out_dir: Path, seeds: int = 1, modes=MODES) -> dict:
-    """Run every mode x seed; write table.md/table.csv/metrics.json and the figures."""
+def run_obstacles_experiment(
+    out_dir: Path, seeds: int = 1, modes=MODES, scenario: Path = SCENARIO
+) -> dict:
+    """Run every mode x seed of a navigator scenario (default the obstacle course); write
+    table.md/table.csv/metrics.json and the figures."""
     out_dir = Path(out_dir)
-    base = load_scenario(SCENARIO)
+    base = load_scenario(scenario)
+    if base.navigator is None:
+        raise InputError(f"{scenario}: navigator: the obstacles experiment needs a navigator")
     rows = []
     for mode in modes:
         for seed in range(seeds):
-            scenario = replace(base, seed=seed, navigator=replace(base.navigator, mode=mode))
+            scenario = replace(
+                base,
+                seed=seed,
+                world=base.world if seed == 0 else jittered(base.world, _jitter_rng(seed)),
+                navigator=replace(base.navigator, mode=mode),
+            )
             folder = out_dir / f"{mode}-seed{seed}"
             result, navigator = run_navigation(scenario, folder, record=False, keep_clouds=60)
             metrics = result.metrics
             rows.append(_row(mode, seed, metrics))
             if seed == 0:
                 _figures(navigator, folder, out_dir, mode)
-    _write_tables(rows, out_dir)
     success = {
         mode: float(np.mean([r["success"] for r in rows if r["mode"] == mode])) for mode in modes
     }
+    _write_tables(rows, out_dir, success, seeds)
     metrics = {"experiment": "obstacles", "seeds": seeds, "rows": rows, "success_rate": success}
     write_metrics(out_dir / "metrics.json", metrics)
     return metrics
+
+
+def _jitter_rng(seed: int) -> np.random.Generator:
+    """The obstacle-jitter stream of variant `seed` (apart from the sensor and plan streams)."""
+    return np.random.default_rng([seed, _JITTER_STREAM])
 
 
 def _row(mode: str, seed: int, metrics: dict) -> dict:
@@ -58,6 +78,7 @@ def _row(mode: str, seed: int, metrics: dict) -> dict:
         "reached": cases.get("reached", 0),
         "not_reached": cases.get("not_reached", 0),
         "unreachable": cases.get("unreachable", 0),
+        "path_checks": metrics.get("path_checks", 0),
         "collisions": metrics["collisions"],
         "time_s": round(metrics["sim_time_s"], 1),
         "plan_ms_median": _ms(metrics.get("plan_time_median_s")),
@@ -70,15 +91,20 @@ def _ms(seconds: float | None) -> float | None:
     return None if seconds is None else round(1000.0 * seconds, 1)
 
 
-def _write_tables(rows: list[dict], out_dir: Path) -> None:
+def _write_tables(rows: list[dict], out_dir: Path, success: dict, seeds: int) -> None:
     write_rows_csv(out_dir / "table.csv", rows)
     names = list(rows[0])
     lines = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
     lines += ["| " + " | ".join(str(row[name]) for name in names) + " |" for row in rows]
     lines.append(
-        "| thesis (Gazebo, stop and plan) | - | yes | completed | 12/12 | - | - | - | - | 0 "
+        "| thesis (Gazebo, stop and plan) | - | yes | completed | 12/12 | - | - | - | - | - | 0 "
         "| - | - | 1300 (classify + plan) | - |"
     )
+    lines.append("")
+    lines += [
+        f"success rate, {mode}: {100 * rate:.0f} % of {seeds} seed(s)"
+        for mode, rate in success.items()
+    ]
     atomic_write_text(out_dir / "table.md", "\n".join(lines) + "\n")
 
 

@@ -40,7 +40,9 @@ class NavigatorConfig:
     blind_zone: BlindZoneConfig = BlindZoneConfig()
     crop_radius_m: float = constrained(20.0, positive=True)  # cloud kept around the robot
     lidar_height_m: float = constrained(0.70, positive=True)  # the thesis' z offset
-    path_spacing_m: float = constrained(0.8, positive=True)  # tracked points along a local path
+    # Tracked points along a local path, about this far apart (smoothing.decimate): the
+    # Lyapunov law sets v = kd d, so closer points would keep the robot at v_min.
+    path_spacing_m: float = constrained(1.5, positive=True)
     path_precision_m: float = constrained(0.35, positive=True)
     trim_unreached_m: float = constrained(1.0, nonnegative=True)  # dropped from case-2 paths
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip

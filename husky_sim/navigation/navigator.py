@@ -12,8 +12,10 @@ estimated heading, LiDAR height), add the blind-zone rings, plan with RRT, then
 
 Modes: `stop_and_plan` (the thesis: the robot holds still while it classifies and plans; the
 simulated clock advances by `planning_time_s`, a fixed figure so that runs stay bit-for-bit
-reproducible, while the real compute time is measured and reported) and `continuous` (re-plan
-every `replan_period_s` while driving, stopping only when the path ahead becomes blocked).
+reproducible, while the real compute time is measured and reported) and `continuous` (while
+driving, every `replan_period_s` the latest sweep is classified and the path ahead checked on it:
+a blocked path is re-planned at once, a clear path to the goal kept, a clear path to the nearest
+node replaced by a plan that gets closer; see `Navigator._revise`).
 """
 
 from __future__ import annotations
@@ -30,13 +32,14 @@ from husky_sim.errors import InputError
 from husky_sim.navigation.mission import WaypointMission
 from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.planning.blind_zone import with_blind_zone
+from husky_sim.planning.cloud_map import CloudMap
 from husky_sim.planning.rrt import RrtResult, build_cloud_map, plan_rrt_on_map
-from husky_sim.planning.smoothing import resample, smooth_path
+from husky_sim.planning.smoothing import decimate, smooth_path
 from husky_sim.types import Pose2D, Twist
 
 _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
 # A plan "made progress" when the robot got this much closer to the waypoint since the best so
-# far; continuous mode re-plans every 2 s at ~0.2 m/s, so this must stay well under 0.4 m.
+# far (and a continuous-mode revision is adopted when its path ends this much closer).
 PROGRESS_M = 0.1
 
 
@@ -66,6 +69,19 @@ class PlanRecord:
     obstacles: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
+class _Perception:
+    """One classified sweep in the world frame around an estimated pose, with its map."""
+
+    stamp: float
+    pose: Pose2D
+    classify_time_s: float
+    map_time_s: float  # building the validity map: part of the plan time
+    traversable: np.ndarray
+    obstacles: np.ndarray
+    cloud_map: CloudMap
+
+
 @dataclass
 class _Progress:
     waypoint: int = -1
@@ -91,6 +107,10 @@ class Navigator(WaypointMission):
         self._progress = _Progress()
         self._resume_at = 0.0
         self._local_for = -1
+        self._local_case = ""
+        self._perception: _Perception | None = None
+        self.checks = 0  # continuous mode: clear-path checks of a kept path
+        self.blocked = 0  # ... and the ones that found it blocked
         self._next_replan = 0.0
         self._keep_clouds = keep_clouds  # plans whose clouds are kept for figures
         mount = sim.model.site("lidar").pos
@@ -126,33 +146,72 @@ class Navigator(WaypointMission):
             if now + 1e-9 < self._resume_at:
                 return Twist(0.0, 0.0)
             self._set_state(State.FOLLOW)
-        replan = self.config.mode == "continuous" and now + 1e-9 >= self._next_replan
         if self.local is not None:
             self.local.update(pose.x, pose.y)
             if self.local.finished:  # end of a not-reached path: plan again from here
                 self.local = None
-        if self.local is None or replan:
+        if self.local is None:
             self._plan(pose)
-            if self.local is None or self.state == State.PAUSE:
-                return Twist(0.0, 0.0)
+        elif self.config.mode == "continuous" and now + 1e-9 >= self._next_replan:
+            self._revise(pose)
+        if self.local is None or self.state == State.PAUSE:
+            return Twist(0.0, 0.0)
         return self.controller.command(pose, self.local.target, self.sim.config.control_period)
 
-    def _plan(self, pose: Pose2D) -> None:
-        """Classify + plan toward the current waypoint; set the local path or skip the waypoint."""
+    def _revise(self, pose: Pose2D) -> None:
+        """Continuous mode, every replan_period_s while a local path is followed.
+
+        A path blocked on the latest cloud is replaced by a new plan at once. A clear path that
+        reaches the goal is kept (no re-plan: the robot does not weave between random trees).
+        A clear path to the nearest node is replaced only by a plan that ends closer to the
+        goal (by PROGRESS_M or more); these periodic plans never count toward max_attempts.
+        """
+        self._next_replan = self.sim.time + self.config.replan_period_s
+        if not self._ahead_clear(pose):
+            self.blocked += 1
+            self.recorder.log_text(f"navigator: path ahead blocked at t={self.sim.time:.1f} s")
+            self._plan(pose, periodic=True)
+        elif self._local_case == "not_reached":
+            self._plan(pose, periodic=True, only_if_closer=True)
+
+    def _ahead_clear(self, pose: Pose2D) -> bool:
+        """Whether the rest of the local path, from the robot, is valid on the latest cloud."""
+        self.checks += 1
+        perception = self._perceive(pose)
+        local = self.local
+        ahead = np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]])
+        cloud_map = perception.cloud_map
+        rule = cloud_map.start_rule(ahead[0])
+        return bool(cloud_map.segments_valid(ahead[:-1], ahead[1:], rule).all())
+
+    def _plan(self, pose: Pose2D, periodic: bool = False, only_if_closer: bool = False) -> None:
+        """Classify + plan toward the current waypoint; set the local path or skip the waypoint.
+
+        periodic: a continuous-mode revision (not counted toward max_attempts); only_if_closer:
+        keep the current path unless the new plan reaches the goal or ends closer to it.
+        """
         index = self.tracker.target_index
         goal = self.tracker.target
         progress = self._progress
         if progress.waypoint != index:
             self._progress = progress = _Progress(waypoint=index)
-        distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
-        if distance < progress.best_distance - PROGRESS_M:
-            progress.best_distance, progress.attempts = distance, 0
-        progress.attempts += 1
-        record = self._run_planner(pose, goal, index)
+        if not periodic:
+            distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+            if distance < progress.best_distance - PROGRESS_M:
+                progress.best_distance, progress.attempts = distance, 0
+            progress.attempts += 1
+        record = self._run_planner(pose, goal, index, self._perceive(pose))
+        if record.case == "reached":
+            progress.attempts = 0  # a whole path to the goal is progress
         self.plans.append(record)
         self._log_plan(record)
         self.cases[record.case] += 1
         self._next_replan = self.sim.time + self.config.replan_period_s
+        if only_if_closer and record.case == "not_reached":
+            ends = [self.local.waypoints[-1], record.path[-1]]
+            old, new = (math.hypot(end[0] - goal[0], end[1] - goal[1]) for end in ends)
+            if new > old - PROGRESS_M:
+                return  # no better than the path being followed
         gave_up = progress.attempts > self.config.max_attempts
         if record.case == "unreachable" or gave_up or len(record.path) < 2:
             self._skip(
@@ -169,6 +228,7 @@ class Navigator(WaypointMission):
             advance_when_passed=True,
         )
         self._local_for = index
+        self._local_case = record.case
         if self.config.mode == "stop_and_plan":
             self._resume_at = self.sim.time + self.config.planning_time_s
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
@@ -213,7 +273,11 @@ class Navigator(WaypointMission):
         self.local = None
         self._set_state(State.PLAN, f"skipped waypoint {index + 1}: {why}")
 
-    def _run_planner(self, pose: Pose2D, goal: tuple[float, float], index: int) -> PlanRecord:
+    def _perceive(self, pose: Pose2D) -> _Perception:
+        """Classify the latest sweep and map it around the estimated pose (once per sweep)."""
+        cached = self._perception
+        if cached is not None and cached.stamp == self.cloud.stamp and cached.pose == pose:
+            return cached
         config = self.config
         classification = self.classifier.classify(self.cloud)
         world = self._to_world(self.cloud, pose)
@@ -221,11 +285,29 @@ class Navigator(WaypointMission):
         usable = near & classification.valid
         traversable = world[usable & classification.traversable_mask]
         obstacles = world[usable & ~classification.traversable_mask]
+        traversable = with_blind_zone(traversable, np.array([pose.x, pose.y]), config.blind_zone)
+        began = time.perf_counter()
+        cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
+        self._perception = _Perception(
+            self.cloud.stamp,
+            pose,
+            classification.time_s,
+            time.perf_counter() - began,
+            traversable,
+            obstacles,
+            cloud_map,
+        )
+        return self._perception
+
+    def _run_planner(
+        self, pose: Pose2D, goal: tuple[float, float], index: int, perception: _Perception
+    ) -> PlanRecord:
+        config = self.config
+        traversable, obstacles = perception.traversable, perception.obstacles
+        cloud_map = perception.cloud_map
         start = (pose.x, pose.y)
-        traversable = with_blind_zone(traversable, np.array(start), config.blind_zone)
         began = time.perf_counter()
         rng = np.random.default_rng([self.scenario.seed, _PLAN_STREAM, len(self.plans)])
-        cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
         result = plan_rrt_on_map(start, goal, cloud_map, rng, config.rrt)
         if result.goal_collision:
             case, path = "unreachable", np.array([start])
@@ -236,8 +318,8 @@ class Navigator(WaypointMission):
                 path = _trim(path, config.trim_unreached_m)
             if len(path) >= 2:
                 path = smooth_path(path, cloud_map, config.smoothing)
-                path = resample(path, config.path_spacing_m)
-        plan_time = time.perf_counter() - began
+                path = decimate(path, config.path_spacing_m, cloud_map)
+        plan_time = perception.map_time_s + time.perf_counter() - began
         keep = len(self.plans) < self._keep_clouds
         return PlanRecord(
             t=self.sim.time,
@@ -245,7 +327,7 @@ class Navigator(WaypointMission):
             case=case,
             nodes=result.nodes_used,
             plan_time_s=plan_time,
-            classify_time_s=classification.time_s,
+            classify_time_s=perception.classify_time_s,
             start=start,
             goal=goal,
             path=path,
@@ -279,6 +361,8 @@ class Navigator(WaypointMission):
             "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
             "classify_time_mean_s": float(np.mean(classify_times)) if classify_times else None,
             "classify_time_median_s": float(np.median(classify_times)) if classify_times else None,
+            "path_checks": self.checks,
+            "paths_blocked": self.blocked,
             "mode": self.config.mode,
             "classifier": self.config.classifier,
         }

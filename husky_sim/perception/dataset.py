@@ -4,9 +4,10 @@ Every world is drawn from one child seed of the dataset seed (`world_seeds`): te
 fractal (peak-to-peak amplitude and spectral roughness varied), a grass, road or ground surface,
 and scatter of every obstacle class (walls, buildings, trees, cars, rocks, boxes) at varied sizes
 and densities, plus ramps whose slopes straddle the 20 deg ground-truth limit. The robot is
-posed along a random drivable line and at random free spots; from each pose the LiDAR casts one
-full sweep and labels every point: traversable = a ground-class geom (terrain or ramp) whose
-surface normal is within `max_slope` of vertical (the LiDAR's own ground truth), else not.
+posed along a random drivable line, at random free spots and close to obstacles; from each pose
+the LiDAR casts one full sweep and labels every point: traversable = a ground-class geom (terrain
+or ramp) whose slope is within `max_slope` (the LiDAR's own ground truth: a ramp's face, or the
+terrain smoothed at robot scale, `LidarConfig.slope_scale_m`), else not.
 
 On disk, one compressed shard per world (`world_0003.npz`) holding its scans concatenated:
 
@@ -126,33 +127,45 @@ def _ramps(rng: np.random.Generator, region: tuple[float, ...]) -> list[ScatterC
 def scan_poses(
     world, count: int, rng: np.random.Generator, clearance: float = 1.2
 ) -> list[tuple[float, float, float]]:
-    """`count` robot poses (x, y m; yaw rad): half along a drivable line, half at free spots.
+    """`count` robot poses (x, y m; yaw rad): half along a drivable line, a quarter at free
+    spots, a quarter close to an obstacle.
 
     A pose is free when no obstacle footprint comes within `clearance` m of the robot centre.
-    The line runs through a random point at a random heading; poses on it face along it.
+    The line runs through a random point at a random heading; poses on it face along it. A
+    close pose stands 0.7-1.5 m beyond one obstacle's footprint, facing it within 60 degrees
+    (what the robot sees when it passes a rock or a box; other footprints still kept clear).
     """
     half_x, half_y = world.config.half_extent
     margin = 3.0
     obstacles = [(o.x, o.y, o.footprint_radius) for o in world.obstacles]
 
-    def free(x: float, y: float) -> bool:
-        return all(math.hypot(x - ox, y - oy) > radius + clearance for ox, oy, radius in obstacles)
+    def free(x: float, y: float, gap: float) -> bool:
+        return all(math.hypot(x - ox, y - oy) > radius + gap for ox, oy, radius in obstacles)
 
     poses: list[tuple[float, float, float]] = []
     along_line = count // 2
+    at_free_spots = along_line + (count - along_line + 1) // 2
     heading = float(rng.uniform(-math.pi, math.pi))
     anchor = rng.uniform((-half_x / 2, -half_y / 2), (half_x / 2, half_y / 2))
     for _ in range(200 * max(count, 1)):
         if len(poses) >= count:
             break
+        gap = clearance
         if len(poses) < along_line:
             distance = rng.uniform(-max(half_x, half_y), max(half_x, half_y))
             x, y = anchor + distance * np.array([math.cos(heading), math.sin(heading)])
             yaw = heading + float(rng.normal(0.0, 0.1))
-        else:
+        elif len(poses) < at_free_spots or not obstacles:
             x, y = rng.uniform((-half_x, -half_y), (half_x, half_y))
             yaw = float(rng.uniform(-math.pi, math.pi))
-        if abs(x) > half_x - margin or abs(y) > half_y - margin or not free(x, y):
+        else:
+            ox, oy, radius = obstacles[int(rng.integers(len(obstacles)))]
+            bearing = float(rng.uniform(-math.pi, math.pi))
+            reach = radius + float(rng.uniform(0.7, 1.5))
+            x, y = ox + reach * math.cos(bearing), oy + reach * math.sin(bearing)
+            yaw = bearing + math.pi + float(rng.uniform(-1.0, 1.0)) * math.radians(60.0)
+            gap = 0.6
+        if abs(x) > half_x - margin or abs(y) > half_y - margin or not free(x, y, gap):
             continue
         poses.append((float(x), float(y), yaw))
     while len(poses) < count:  # crowded world: the keep-out circle at the origin is always free

@@ -91,6 +91,31 @@ def resample(vertices: np.ndarray, spacing: float) -> np.ndarray:
     return np.vstack(pieces)
 
 
+def decimate(
+    path: np.ndarray, spacing: float, cloud_map: CloudMap, rule: StartRule | None = None
+) -> np.ndarray:
+    """The path's vertices about `spacing` metres of arc apart, for a tracker to aim along.
+
+    Keeps the first vertex at or past every multiple of `spacing` along the path, and both
+    ends. A chord between two kept vertices that is not valid on `cloud_map` (a bend cut
+    through an obstacle's margin) gets every vertex between them back, so the decimated path
+    stays where the planner said the robot may go.
+    """
+    points = _as_path(path)
+    if len(points) <= 2:
+        return points
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    bucket = np.floor(arc / spacing)
+    kept = np.flatnonzero(np.diff(bucket, prepend=-1.0) > 0)
+    kept = np.unique(np.append(kept, len(points) - 1))
+    if rule is None:
+        rule = cloud_map.start_rule(points[0])
+    valid = cloud_map.segments_valid(points[kept[:-1]], points[kept[1:]], rule)
+    for first, last in zip(kept[:-1][~valid], kept[1:][~valid], strict=True):
+        kept = np.union1d(kept, np.arange(first, last))
+    return points[kept]
+
+
 def _as_path(path: np.ndarray) -> np.ndarray:
     array = np.asarray(path, dtype=np.float64)
     if array.ndim != 2 or array.shape[1] < 2 or len(array) == 0:

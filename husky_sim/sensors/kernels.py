@@ -109,6 +109,9 @@ def measure_points(
     geom_of: np.ndarray,
     reflectivity: np.ndarray,
     min_slope_cosine: np.float32,
+    terrain_geometry: np.uint32,
+    terrain_flat: np.ndarray,
+    terrain_grid: np.ndarray,
 ) -> int:
     """Write the valid returns of a sweep into `out` (POINT_DTYPE, >= N rows); return the count.
 
@@ -144,7 +147,15 @@ def measure_points(
         point.t = offset[i]
         point.intensity = reflectivity[label] * abs(along)
         point.label = label
-        point.traversable = traversable_of[g] and upward >= min_slope_cosine
+        if g == terrain_geometry and upward > 0.17:  # the top surface (sides: within 80 deg)
+            column_f = (rays[i, 0] + distance[i] * rays[i, 3] - terrain_grid[0]) * terrain_grid[2]
+            row_f = (rays[i, 1] + distance[i] * rays[i, 4] - terrain_grid[1]) * terrain_grid[3]
+            node_row = min(max(int(np.rint(row_f)), 0), terrain_flat.shape[0] - 1)
+            node_column = min(max(int(np.rint(column_f)), 0), terrain_flat.shape[1] - 1)
+            flat = terrain_flat[node_row, node_column] != 0
+        else:
+            flat = g != terrain_geometry and upward >= min_slope_cosine
+        point.traversable = traversable_of[g] and flat
         point.geom = geom_of[g]
         count += 1
     return count

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 import open3d as o3d
-from scipy import special
+from scipy import ndimage, special
 
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
@@ -86,6 +86,9 @@ class LidarConfig:
     range_noise_m: float = constrained(0.015, nonnegative=True)  # 1 sigma
     range_resolution_m: float = constrained(0.012, nonnegative=True)  # 0: no quantisation
     max_slope: float = constrained(math.radians(20.0), unit="deg", min=0.0, max=90.0)
+    # Terrain slope of the `traversable` label at robot scale: the heightfield smoothed with a
+    # Gaussian of this sigma (m) before its slope is taken; 0 takes each triangle's own slope.
+    slope_scale_m: float = constrained(0.3, nonnegative=True)
     motion_distortion: bool = constrained(True)
     backend: str = constrained("open3d", choices=("open3d", "mujoco"))
 
@@ -208,6 +211,7 @@ class Lidar:
         geoms = raycaster.geom_of_geometry
         self._class_of_geometry = semantics.class_id[geoms].astype(np.int16)
         self._traversable_of_geometry = semantics.traversable[geoms].astype(bool)
+        self._terrain = _terrain_slope_table(model, raycaster, config)
         self.self_occluded = _self_occluded_rays(
             model, semantics, self.site_id, self.local_directions
         )
@@ -325,9 +329,50 @@ class Lidar:
             self.raycaster.geom_of_geometry,
             self.reflectivity,
             self._min_slope_cosine,
+            *self._terrain,
         )
         size = count * POINT_DTYPE.itemsize
         return self._scratch.view(np.uint8)[:size].copy().view(POINT_DTYPE)
+
+
+def _terrain_slope_table(
+    model: mujoco.MjModel, raycaster: Raycaster, config: LidarConfig
+) -> tuple[np.uint32, np.ndarray, np.ndarray]:
+    """(Open3D geometry id, flat flags (rows, columns) uint8, grid) of the first axis-aligned
+    heightfield in the scene, for kernels.measure_points; a table that matches no geometry when
+    there is none or slope_scale_m is 0.
+
+    The heights are smoothed with a Gaussian of sigma slope_scale_m and the slope of the smoothed
+    surface compared with max_slope: what the robot's wheels feel, not each 0.25 m triangle.
+    """
+    none = (np.uint32(0xFFFFFFFF), np.zeros((1, 1), np.uint8), np.zeros(4))
+    if config.slope_scale_m <= 0.0:
+        return none
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    for geom_id in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_HFIELD):
+        geometry = raycaster.geometry_of_geom[geom_id]
+        rotation = data.geom_xmat[geom_id].reshape(3, 3)
+        if geometry == np.uint32(0xFFFFFFFF) or not np.allclose(rotation, np.eye(3)):
+            continue
+        field = int(model.geom_dataid[geom_id])
+        rows, columns = int(model.hfield_nrow[field]), int(model.hfield_ncol[field])
+        half_x, half_y, top, _ = model.hfield_size[field]
+        first = model.hfield_adr[field]
+        heights = model.hfield_data[first : first + rows * columns].reshape(rows, columns) * top
+        dx, dy = 2.0 * half_x / (columns - 1), 2.0 * half_y / (rows - 1)
+        smooth = ndimage.gaussian_filter(
+            heights.astype(np.float64),
+            (config.slope_scale_m / dy, config.slope_scale_m / dx),
+            mode="nearest",
+        )
+        grad_y, grad_x = np.gradient(smooth, dy, dx)
+        cosine = 1.0 / np.sqrt(1.0 + grad_x**2 + grad_y**2)
+        flat = (cosine >= math.cos(config.max_slope)).astype(np.uint8)
+        centre = data.geom_xpos[geom_id]
+        grid = np.array([centre[0] - half_x, centre[1] - half_y, 1.0 / dx, 1.0 / dy])
+        return np.uint32(geometry), flat, grid
+    return none
 
 
 def _self_occluded_rays(

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
+
+import numpy as np
 
 from husky_sim.config import constrained, from_mapping, load_yaml
 from husky_sim.errors import InputError
@@ -156,3 +159,21 @@ def _with_base_dir(world: WorldConfig, base_dir: str) -> WorldConfig:
     from dataclasses import replace
 
     return replace(world, base_dir=base_dir)
+
+
+def jittered(
+    world: WorldConfig, rng: np.random.Generator, shift_m: float = 0.5, turn_deg: float = 10.0
+) -> WorldConfig:
+    """A seeded variant of `world`: every placed obstacle moved by up to `shift_m` in x and y
+    and turned by up to `turn_deg` (uniform), kept inside the world, and a new scatter seed."""
+    from dataclasses import replace
+
+    half_x, half_y = world.half_extent
+    obstacles = []
+    for obstacle in world.obstacles:
+        dx, dy, turn = rng.uniform(-1.0, 1.0, 3)
+        x = float(np.clip(obstacle.pos[0] + shift_m * dx, -half_x, half_x))
+        y = float(np.clip(obstacle.pos[1] + shift_m * dy, -half_y, half_y))
+        yaw = obstacle.yaw + math.radians(turn_deg) * float(turn)
+        obstacles.append(replace(obstacle, pos=(x, y), yaw=yaw))
+    return replace(world, obstacles=tuple(obstacles), seed=int(rng.integers(2**31)))

@@ -1,6 +1,6 @@
-# The default scenario (`husky-sim run` with no argument). Until the navigation stack lands it
-# drives an open-loop schedule: along the route's first arc, then in to the middle of the ring.
-name: obstacle_course
+# An open-loop drive through the obstacle course with the full sensor suite (40 s): along the
+# route's first arc, then in to the middle of the ring. A quick look at the sensors in rerun.
+name: sensor_drive
 seed: 0
 duration: 40
 world: ../obstacle_course.yaml
