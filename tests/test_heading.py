@@ -99,3 +99,22 @@ def test_factory_and_config_validation() -> None:
         from_mapping(HeadingConfig, {"source": "compass"}, "heading")
     with pytest.raises(InputError, match=r"heading\.min_displacement: expected a positive"):
         from_mapping(HeadingConfig, {"min_displacement": 0}, "heading")
+
+
+def test_fused_heading_ignores_fix_mode_jumps_and_single_outliers() -> None:
+    """Driving east at 0.3 m/s with a still gyro: RTK fixed -> float (the float solution 0.4 m
+    north, std 1 cm -> 20 cm) -> fixed again, then one 0.5 m multipath spike of a fixed
+    solution: none of the jumps is motion, none may turn the estimate."""
+    config = HeadingConfig(source="fused")
+    heading = FusedHeading(config, initial_yaw=0.0)
+    worst = 0.0
+    for tick in range(600):  # 60 s at 10 Hz
+        t = 0.1 * tick
+        x, y, std = 0.3 * t, 0.0, 0.01
+        if 20.0 <= t < 30.0:
+            y, std = 0.4, 0.2  # the float solution sits 0.4 m off the fixed one
+        if abs(t - 45.0) < 1e-9:
+            y += 0.5  # one spike
+        yaw = heading.update(t, x, y, None, 0.0, position_std=std)
+        worst = max(worst, abs(wrap_angle(yaw)))
+    assert worst < math.radians(3.0)

@@ -77,3 +77,5 @@ def test_continuous_mode_keeps_a_clear_path_and_detours_without_collision(tmp_pa
     periods = metrics["sim_time_s"] / 2.0
     assert metrics["path_checks"] >= 3 and metrics["plans"] < 0.5 * periods
     assert metrics["path_checks"] + metrics["plans"] >= 0.8 * periods
+    # lidar_on_demand: a sweep for each check or plan (and the first), not 10 per second.
+    assert metrics["lidar_sweeps"] <= metrics["path_checks"] + metrics["plans"] + 2

@@ -66,6 +66,20 @@ def test_sensors_sample_at_their_rate_and_deliver_after_latency():
         sim.add_sensor("bad", fast, rate_hz=300.0)
 
 
+def test_a_sensor_on_demand_samples_only_the_wanted_times():
+    sim = Simulation(build_world(WorldConfig()))
+    lidar = CountingSensor()
+    sim.add_sensor("lidar", lidar, rate_hz=10.0)
+    sim.set_demand("lidar", lambda t: round(t * 10) % 3 == 0)  # every third sweep
+    delivered = [value for _ in range(10) for name, value in sim.step(Twist())]
+    assert lidar.times == pytest.approx([0.3, 0.6, 0.9]) and delivered == [1, 2, 3]
+    sim.set_demand("lidar", None)
+    sim.step(Twist())
+    assert lidar.times[-1] == pytest.approx(1.1)
+    with pytest.raises(KeyError, match="camera"):
+        sim.set_demand("camera", None)
+
+
 def test_same_commands_give_identical_states():
     world = build_world(WorldConfig())
     runs = []

@@ -92,12 +92,20 @@ def test_nan_points_are_dropped_and_counted(scans):
     assert result.dropped == 6
     assert not result.traversable_mask[:6].any() and not result.valid[:6].any()
     assert result.valid[6:].all()
+    # The service answer: two finite clouds that partition the kept points, and probabilities.
+    traversable, obstacles, probabilities = result
+    assert len(traversable) + len(obstacles) == len(points) - 6
+    assert np.isfinite(traversable).all() and np.isfinite(obstacles).all()
+    assert traversable.shape[1] == 3 and len(traversable) == result.traversable_mask.sum()
+    assert probabilities.shape == (len(points),)
 
 
 def test_empty_or_all_nan_clouds_give_empty_outputs():
     classifier = TraversabilityClassifier(backend="geometric")
     empty = classifier.classify(np.zeros((0, 3)))
     assert empty.traversable_mask.shape == (0,) and empty.probabilities.shape == (0,)
+    traversable, obstacles, probabilities = empty
+    assert traversable.shape == (0, 3) and obstacles.shape == (0, 3) and probabilities.size == 0
     nan = classifier.classify(np.full((4, 3), np.nan))
     assert nan.dropped == 4 and not nan.traversable_mask.any()
 

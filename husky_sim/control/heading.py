@@ -136,6 +136,14 @@ def _min_chord(min_displacement: float, position_std: float | None) -> float:
     )  # s: the longest chord time the fused filter turns into a course
 
 
+# FusedHeading's robustness: a chord's two fixes must have position stds within STD_CHANGE of
+# each other (one fix mode), and a course observation beyond GATE_SIGMAS of its predicted
+# spread is skipped, unless MAX_REJECTED in a row were (then the filter, not the fix, is off).
+STD_CHANGE = 1.5
+GATE_SIGMAS = 3.0
+MAX_REJECTED = 5
+
+
 class FusedHeading:
     """Kalman filter on (yaw rad, gyro bias rad/s): IMU rate prediction, GNSS course update."""
 
@@ -147,7 +155,9 @@ class FusedHeading:
         self.state = np.array([wrap_angle(initial_yaw), 0.0])
         self.covariance = np.diag([self.config.initial_yaw_std**2, self.config.initial_bias_std**2])
         self._time: float | None = None
-        self._anchor: tuple[float, float, float, float] | None = None  # t, x, y, yaw estimate
+        # t, x, y, yaw estimate, position std at the anchor fix
+        self._anchor: tuple[float, float, float, float, float] | None = None
+        self._rejected = 0  # consecutive course observations outside the gate
 
     @property
     def yaw(self) -> float:
@@ -165,20 +175,24 @@ class FusedHeading:
         if self._time is not None and t > self._time:
             self._predict(t - self._time, imu_yaw_rate)
         self._time = t
+        std = self.config.position_std if position_std is None else max(position_std, 1e-3)
         if self._anchor is None:
-            self._anchor = (t, x, y, self.yaw)
+            self._anchor = (t, x, y, self.yaw, std)
             return self.yaw
-        anchor_time, anchor_x, anchor_y, anchor_yaw = self._anchor
+        anchor_time, anchor_x, anchor_y, anchor_yaw, anchor_std = self._anchor
         chord = math.hypot(x - anchor_x, y - anchor_y)
-        if chord > _min_chord(self.config.min_displacement, position_std):
+        if max(std, anchor_std) > STD_CHANGE * min(std, anchor_std):
+            # The fix changed mode (RTK fixed <-> float, DGPS...): the jump between the two
+            # solutions is not motion; start the chord afresh.
+            self._anchor = (t, x, y, self.yaw, std)
+        elif chord > _min_chord(self.config.min_displacement, position_std):
             course = math.atan2(y - anchor_y, x - anchor_x)
-            std = self.config.position_std if position_std is None else max(position_std, 1e-3)
             self._correct(course, chord, anchor_yaw, 0.5 * (t - anchor_time), std)
-            self._anchor = (t, x, y, self.yaw)
+            self._anchor = (t, x, y, self.yaw, std)
         elif t - anchor_time > MAX_ANCHOR_AGE_S:
             # Standing (or creeping): a chord spanning a stop and a turn would break the
             # steady-turn model of `_correct`; start the chord afresh, trusting the gyro meanwhile.
-            self._anchor = (t, x, y, self.yaw)
+            self._anchor = (t, x, y, self.yaw, std)
         return self.yaw
 
     def _predict(self, dt: float, yaw_rate: float | None) -> None:
@@ -200,8 +214,13 @@ class FusedHeading:
         observation = np.array([1.0, half_span])
         variance = 2.0 * std**2 / (chord * chord)
         innovation_variance = float(observation @ self.covariance @ observation) + variance
+        innovation = wrap_angle(course - expected)
+        if innovation**2 > GATE_SIGMAS**2 * innovation_variance and self._rejected < MAX_REJECTED:
+            self._rejected += 1  # an outlier (multipath, a skid): skip it, unless they persist
+            return
+        self._rejected = 0
         gain = self.covariance @ observation / innovation_variance
-        self.state = self.state + gain * wrap_angle(course - expected)
+        self.state = self.state + gain * innovation
         self.state[0] = wrap_angle(self.state[0])
         self.covariance = (np.eye(2) - np.outer(gain, observation)) @ self.covariance
 

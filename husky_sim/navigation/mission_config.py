@@ -48,3 +48,11 @@ class NavigatorConfig:
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode
+    # Cast the LiDAR only for the sweeps the navigator reads (and the recording logs): the
+    # same sweeps at the same times, 10-20x fewer casts; false casts every sweep at its rate.
+    lidar_on_demand: bool = constrained(True)
+    # Obstacle points of the sweeps classified in the last obstacle_memory_s seconds join the
+    # current ones (world frame): a rock seen from afar stays an obstacle when, close up, its
+    # top looks like ground to the classifier. 0 (default): the current sweep only, as the
+    # thesis; 6 s was measured to add more false obstacles than it saved in continuous mode.
+    obstacle_memory_s: float = constrained(0.0, nonnegative=True)

@@ -109,10 +109,17 @@ class Navigator(WaypointMission):
         self._local_for = -1
         self._local_case = ""
         self._perception: _Perception | None = None
+        self._memory: list[tuple[float, np.ndarray]] = []  # (sweep stamp, obstacle points)
         self.checks = 0  # continuous mode: clear-path checks of a kept path
         self.blocked = 0  # ... and the ones that found it blocked
         self._next_replan = 0.0
         self._keep_clouds = keep_clouds  # plans whose clouds are kept for figures
+        lidar = self.suite.sensors["lidar"]
+        self._sweep_age_s = lidar.period_s + lidar.config.latency_s + 1e-6  # a fresh sweep's
+        self._needs_sweep = False
+        self.sweeps = 0  # LiDAR sweeps received
+        if self.config.lidar_on_demand:
+            sim.set_demand("lidar", self._wants_sweep)
         mount = sim.model.site("lidar").pos
         self._mount = np.array([mount[0], mount[1]], dtype=float)
         self.state_log: list[tuple[float, str]] = []
@@ -121,6 +128,22 @@ class Navigator(WaypointMission):
     def _on_measurement(self, name: str, measurement) -> None:
         if name == "lidar":
             self.cloud = measurement
+            self._needs_sweep = False
+            self.sweeps += 1
+
+    def _wants_sweep(self, t: float) -> bool:
+        """lidar_on_demand: cast the sweep at `t` only when it will be read: a plan or a
+        continuous-mode revision is waiting for it or due at `t`, or the recording logs it."""
+        if self.cloud is None or self._needs_sweep or self.recorder.wants_cloud(t):
+            return True
+        # The sweep stamped at the revision time reaches the tick of that time.
+        return self.config.mode == "continuous" and t + 1e-9 >= self._next_replan
+
+    def _fresh(self, now: float) -> bool:
+        """Whether the latest sweep is at most one sweep (plus latency) old; else ask for one."""
+        fresh = now - self.cloud.stamp <= self._sweep_age_s
+        self._needs_sweep = not fresh
+        return fresh
 
     # --- the state machine -----------------------------------------------------------------
     def _set_state(self, state: State, note: str = "") -> None:
@@ -151,9 +174,13 @@ class Navigator(WaypointMission):
             if self.local.finished:  # end of a not-reached path: plan again from here
                 self.local = None
         if self.local is None:
+            if not self._fresh(now):  # plan on a sweep taken now, not the last one read
+                self._set_state(State.WAIT_SENSORS, "(waiting for a fresh LiDAR sweep)")
+                return Twist(0.0, 0.0)
             self._plan(pose)
         elif self.config.mode == "continuous" and now + 1e-9 >= self._next_replan:
-            self._revise(pose)
+            if self._fresh(now):  # else keep following until the sweep arrives
+                self._revise(pose)
         if self.local is None or self.state == State.PAUSE:
             return Twist(0.0, 0.0)
         return self.controller.command(pose, self.local.target, self.sim.config.control_period)
@@ -284,7 +311,19 @@ class Navigator(WaypointMission):
         near = np.hypot(world[:, 0] - pose.x, world[:, 1] - pose.y) <= config.crop_radius_m
         usable = near & classification.valid
         traversable = world[usable & classification.traversable_mask]
-        obstacles = world[usable & ~classification.traversable_mask]
+        seen = world[usable & ~classification.traversable_mask]
+        stamp = self.cloud.stamp
+        self._memory = [
+            (when, points)
+            for when, points in self._memory
+            if stamp - when <= config.obstacle_memory_s and when < stamp
+        ]
+        obstacles = np.vstack([seen, *(points for _, points in self._memory)])
+        obstacles = obstacles[
+            np.hypot(obstacles[:, 0] - pose.x, obstacles[:, 1] - pose.y) <= config.crop_radius_m
+        ]
+        if config.obstacle_memory_s > 0:
+            self._memory.append((stamp, seen))
         traversable = with_blind_zone(traversable, np.array([pose.x, pose.y]), config.blind_zone)
         began = time.perf_counter()
         cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
@@ -361,6 +400,7 @@ class Navigator(WaypointMission):
             "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
             "classify_time_mean_s": float(np.mean(classify_times)) if classify_times else None,
             "classify_time_median_s": float(np.median(classify_times)) if classify_times else None,
+            "lidar_sweeps": self.sweeps,
             "path_checks": self.checks,
             "paths_blocked": self.blocked,
             "mode": self.config.mode,

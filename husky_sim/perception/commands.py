@@ -51,6 +51,12 @@ def add_perception_parsers(
     train.add_argument("--feature", default="occupancy", help="occupancy or occupancy_height")
     train.add_argument("--loss", default="bce", help="bce or focal")
     train.add_argument("--learning-rate", type=float, default=2e-3, help="AdamW peak rate")
+    train.add_argument(
+        "--small-obstacle-weight",
+        type=float,
+        default=1.0,
+        help="loss weight of rock and box points (default 1)",
+    )
     train.add_argument("--max-minutes", type=float, default=30.0, help="wall-clock budget")
     train.add_argument("--threads", type=int, default=1, help="torch threads (1: shared CPU)")
 
@@ -133,6 +139,7 @@ def _train(args: argparse.Namespace) -> int:
         feature=args.feature,
         loss=args.loss,
         learning_rate=args.learning_rate,
+        small_obstacle_weight=args.small_obstacle_weight,
         max_minutes=args.max_minutes,
         threads=args.threads,
     )

@@ -30,6 +30,7 @@ from husky_sim.perception.geometric import GeometricClassifier
 from husky_sim.perception.metrics import ConfusionCounts, best_f1_threshold, score
 from husky_sim.perception.network import NetworkConfig, TraversabilityNetwork, save_network
 from husky_sim.perception.voxels import FEATURE_CHOICES, Voxelization
+from husky_sim.sim.semantics import CLASS_IDS
 
 LOSSES: tuple[str, ...] = ("bce", "focal")
 
@@ -43,6 +44,9 @@ class TrainingConfig:
     feature: str = constrained("occupancy", choices=FEATURE_CHOICES)
     loss: str = constrained("bce", choices=LOSSES)
     focal_gamma: float = constrained(2.0, nonnegative=True)
+    # Loss weight of points on rocks and boxes: small obstacles whose tops look like terrain
+    # bumps at 0.2 m voxels, rare in the data (~1 % of points) and the ones a robot drives into.
+    small_obstacle_weight: float = constrained(1.0, positive=True)
     learning_rate: float = constrained(2e-3, positive=True)
     weight_decay: float = constrained(0.01, nonnegative=True)
     scans_per_step: int = constrained(2, positive=True)
@@ -106,23 +110,45 @@ class _Prepared:
 
     voxels: Voxelization
     truth: torch.Tensor  # float32 (N,)
+    weight: torch.Tensor  # float32 (N,), per-point loss weight
 
 
-def _prepare(network: TraversabilityNetwork, scans: Sequence[Scan]) -> list[_Prepared]:
+SMALL_OBSTACLES = ("rock", "box")
+
+
+def _prepare(
+    network: TraversabilityNetwork, scans: Sequence[Scan], small_obstacle_weight: float = 1.0
+) -> list[_Prepared]:
+    small = np.array([CLASS_IDS[name] for name in SMALL_OBSTACLES])
     return [
-        _Prepared(network.voxelize(scan.xyz), torch.from_numpy(scan.traversable.astype(np.float32)))
+        _Prepared(
+            network.voxelize(scan.xyz),
+            torch.from_numpy(scan.traversable.astype(np.float32)),
+            torch.from_numpy(
+                np.where(np.isin(scan.label, small), small_obstacle_weight, 1.0).astype(np.float32)
+            ),
+        )
         for scan in scans
         if scan.xyz.shape[0] > 0
     ]
 
 
-def point_loss(logits: torch.Tensor, truth: torch.Tensor, loss: str, gamma: float) -> torch.Tensor:
-    """Mean per-point BCE, or focal loss (1 - p_t)^gamma * BCE, on the traversable class."""
+def point_loss(
+    logits: torch.Tensor,
+    truth: torch.Tensor,
+    loss: str,
+    gamma: float,
+    weight: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Mean per-point BCE, or focal loss (1 - p_t)^gamma * BCE, on the traversable class;
+    `weight` (N,) weighs the points (a weighted mean)."""
     bce = functional.binary_cross_entropy_with_logits(logits, truth, reduction="none")
     if loss == "focal":
         probability_true = torch.exp(-bce)
         bce = (1.0 - probability_true) ** gamma * bce
-    return bce.mean()
+    if weight is None:
+        return bce.mean()
+    return (bce * weight).sum() / weight.sum()
 
 
 def train_steps(
@@ -154,7 +180,8 @@ def train_steps(
         chosen = torch.randperm(len(prepared), generator=generator)[:batch].tolist()
         logits = network.point_logits([prepared[index].voxels for index in chosen])
         truth = torch.cat([prepared[index].truth for index in chosen])
-        loss = point_loss(logits, truth, config.loss, config.focal_gamma)
+        weight = torch.cat([prepared[index].weight for index in chosen])
+        loss = point_loss(logits, truth, config.loss, config.focal_gamma, weight)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -222,7 +249,7 @@ def train(
     network_config = replace(config.network, input_features=config.feature)
     generator = torch.Generator().manual_seed(config.seed)
     network = TraversabilityNetwork(network_config, generator)
-    prepared = _prepare(network, scans["train"])
+    prepared = _prepare(network, scans["train"], config.small_obstacle_weight)
     log(
         f"worlds train/val/test {len(splits['train'])}/{len(splits['validation'])}/"
         f"{len(splits['test'])}, train scans {len(prepared)}, "

@@ -1,8 +1,9 @@
 """The traversability service: one LiDAR cloud in, a traversable mask and probabilities out.
 
 The thesis' service contract (one cloud in, two clouds out): `classify` scores every point of a
-cloud, `split_world` turns the result into the traversable and the obstacle clouds in the world
-frame (through the sensor pose of the cloud, at its stamp). Three interchangeable backends:
+cloud and returns the traversable and the obstacle clouds with the probabilities (it unpacks as
+that triple); `split_world` gives the two clouds in the world frame instead (through the sensor
+pose of the cloud, at its stamp). Three interchangeable backends:
 
     "cnn"           the trained sparse CNN (`assets/models/traversability.pt` by default), a
                     point is traversable when its probability reaches the model's threshold
@@ -35,13 +36,22 @@ class Classification:
     """Per-point result over the input cloud's rows (N = all input points, dropped included).
 
     traversable_mask: bool (N,); probabilities: float32 (N,) traversable probability;
-    valid: bool (N,) finite input points (the others were dropped); time_s: wall time (s).
+    valid: bool (N,) finite input points (the others were dropped); time_s: wall time (s);
+    traversable_points, obstacle_points: the two output clouds, (M, 3) float64 xyz in the
+    input's frame, finite points only. Unpacks as the thesis' service answer:
+
+        traversable, obstacles, probabilities = classifier.classify(points)
     """
 
     traversable_mask: np.ndarray
     probabilities: np.ndarray
     time_s: float
     valid: np.ndarray
+    traversable_points: np.ndarray
+    obstacle_points: np.ndarray
+
+    def __iter__(self):
+        return iter((self.traversable_points, self.obstacle_points, self.probabilities))
 
     @property
     def dropped(self) -> int:
@@ -95,7 +105,10 @@ class TraversabilityClassifier:
         valid = np.isfinite(xyz).all(axis=1)
         if not valid.any():  # empty, or nothing finite: empty outputs (the service never crashes)
             empty = np.zeros(xyz.shape[0], dtype=bool)
-            return Classification(empty, np.zeros(xyz.shape[0], np.float32), 0.0, valid)
+            none = np.zeros((0, 3))
+            return Classification(
+                empty, np.zeros(xyz.shape[0], np.float32), 0.0, valid, none, none.copy()
+            )
         kept = xyz[valid]
         if self.backend == "ground_truth":
             names = getattr(points, "dtype", np.dtype(float)).names or ()
@@ -113,7 +126,15 @@ class TraversabilityClassifier:
         probabilities[valid] = scores
         mask = np.zeros(xyz.shape[0], dtype=bool)
         mask[valid] = decided
-        return Classification(mask, probabilities, time.perf_counter() - started, valid)
+        kept = kept.astype(np.float64)
+        return Classification(
+            mask,
+            probabilities,
+            time.perf_counter() - started,
+            valid,
+            kept[decided],
+            kept[~decided],
+        )
 
     @staticmethod
     def split_world(cloud, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -255,6 +255,10 @@ class RerunRecorder:
         elif name == "camera":
             self.log(f"world/husky/{measurement.camera}", rr.Image(measurement.data))
 
+    def wants_cloud(self, t: float) -> bool:
+        """Whether a sweep stamped `t` would be logged (see log_cloud)."""
+        return self.enabled and t >= self._next_cloud - 1e-9
+
     def log_cloud(self, cloud) -> None:
         """A LiDAR sweep under world/husky/lidar (sensor frame), coloured by class and by height.
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -77,6 +78,7 @@ class _Scheduled:
     period_steps: int
     latency_s: float
     pending: deque = field(default_factory=deque)
+    wanted: Callable[[float], bool] | None = None  # cast only when wanted(t); None: always
 
 
 @dataclass(frozen=True)
@@ -193,6 +195,19 @@ class Simulation:
         self._sensors.append(_Scheduled(name, sensor, period_steps, latency_s))
         self._event_periods.add(period_steps)
 
+    def set_demand(self, name: str, wanted: Callable[[float], bool] | None) -> None:
+        """Sample sensor `name` only at its scheduled times t where wanted(t) (None: always).
+
+        For a consumer that reads an expensive sensor rarely (the navigator and its LiDAR):
+        skipped samples cost nothing and draw no noise; the samples taken are the same sweeps
+        at the same times as at full rate, only the noise stream differs.
+        """
+        for scheduled in self._sensors:
+            if scheduled.name == name:
+                scheduled.wanted = wanted
+                return
+        raise KeyError(f"no sensor named {name!r}")
+
     def step(self, twist: Twist) -> list[tuple[str, Any]]:
         """Advance one control period under `twist`; return the measurements delivered in it.
 
@@ -210,7 +225,9 @@ class Simulation:
             if self.step_count % CONTACT_CHECK_STEPS == 0 or self.step_count == end:
                 self._check_contacts()
             for scheduled in self._sensors:
-                if self.step_count % scheduled.period_steps == 0:
+                if self.step_count % scheduled.period_steps == 0 and (
+                    scheduled.wanted is None or scheduled.wanted(self.time)
+                ):
                     sample = scheduled.sensor.sample(self.data)
                     scheduled.pending.append((self.time + scheduled.latency_s, sample))
                 while scheduled.pending and scheduled.pending[0][0] <= self.time + 1e-9:
