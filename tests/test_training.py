@@ -18,6 +18,7 @@ from husky_sim.perception.training import (
     train,
     train_steps,
 )
+from husky_sim.sim.semantics import CLASS_IDS
 
 SMALL_NETWORK = NetworkConfig(
     stem_channels=8,
@@ -60,6 +61,20 @@ def test_focal_loss_down_weights_easy_points():
     focal = point_loss(logits, truth, "focal", 2.0)
     assert float(focal) < 0.5 * float(bce)
     assert float(point_loss(logits, truth, "focal", 0.0)) == pytest.approx(float(bce))
+
+
+def test_small_obstacle_points_weigh_more(tiny_data):
+    logits = torch.tensor([2.0, -1.0, 0.5])
+    truth = torch.tensor([1.0, 1.0, 0.0])
+    weight = torch.tensor([1.0, 5.0, 1.0])
+    each = torch.nn.functional.binary_cross_entropy_with_logits(logits, truth, reduction="none")
+    expected = float((each * weight).sum() / weight.sum())
+    assert float(point_loss(logits, truth, "bce", 2.0, weight)) == pytest.approx(expected)
+    scan = list(iter_scans(tiny_data))[0]
+    network = TraversabilityNetwork(SMALL_NETWORK, torch.Generator().manual_seed(0))
+    weights = _prepare(network, [scan], small_obstacle_weight=5.0)[0].weight.numpy()
+    small = np.isin(scan.label, [CLASS_IDS["rock"], CLASS_IDS["box"]])
+    assert small.any() and np.all(weights[small] == 5.0) and np.all(weights[~small] == 1.0)
 
 
 def test_a_few_steps_reduce_the_loss(tiny_data):
