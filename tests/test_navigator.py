@@ -79,3 +79,21 @@ def test_continuous_mode_keeps_a_clear_path_and_detours_without_collision(tmp_pa
     assert metrics["path_checks"] + metrics["plans"] >= 0.8 * periods
     # lidar_on_demand: a sweep for each check or plan (and the first), not 10 per second.
     assert metrics["lidar_sweeps"] <= metrics["path_checks"] + metrics["plans"] + 2
+
+
+def test_escape_path_heads_for_the_far_node_nearest_the_goal():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from husky_sim.navigation.navigator import _escape_path
+
+    # A start tree along a wall (y = 0 side) and a second root (a goal tree) nearer the goal.
+    nodes = np.array([[0, 0], [1, 0], [2, 0], [3.5, 0], [0.5, 0.5], [3.2, 2.9], [3.0, 3.0]])
+    parents = np.array([-1, 0, 1, 2, 0, -1, 5])
+    tree = SimpleNamespace(nodes=nodes.astype(float), parents=parents)
+    goal = (3.0, 4.0)
+    path = _escape_path(tree, goal, 3.0, np.zeros((1, 2)))
+    np.testing.assert_allclose(path, nodes[[0, 1, 2, 3]])  # not the goal tree's nodes
+    fallback = np.array([[9.0, 9.0]])
+    assert _escape_path(tree, goal, 10.0, fallback) is fallback

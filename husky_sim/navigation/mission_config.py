@@ -46,6 +46,12 @@ class NavigatorConfig:
     path_precision_m: float = constrained(0.35, positive=True)
     trim_unreached_m: float = constrained(1.0, nonnegative=True)  # dropped from case-2 paths
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
+    # From the escape_after-th plan without progress on, a not-reached plan heads for the tree
+    # node nearest the goal among those at least escape_distance_m away: out of a pocket
+    # (a wall between robot and goal hides the ground behind it, so the node nearest the goal
+    # is where the robot already stands) toward the ends of what blocks the view.
+    escape_after: int = constrained(2, min=1)
+    escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode
     # Cast the LiDAR only for the sweeps the navigator reads (and the recording logs): the

@@ -353,6 +353,8 @@ class Navigator(WaypointMission):
         else:
             case = "reached" if result.goal_reached else "not_reached"
             path = result.path
+            if case == "not_reached" and self._progress.attempts >= config.escape_after:
+                path = _escape_path(result.tree, goal, config.escape_distance_m, path)
             if case == "not_reached":
                 path = _trim(path, config.trim_unreached_m)
             if len(path) >= 2:
@@ -406,6 +408,26 @@ class Navigator(WaypointMission):
             "mode": self.config.mode,
             "classifier": self.config.classifier,
         }
+
+
+def _escape_path(tree, goal, distance: float, fallback: np.ndarray) -> np.ndarray:
+    """Root-to-node path of the start tree's node nearest `goal` among those at least
+    `distance` from the root; `fallback` when the tree has no such node."""
+    nodes, parents = tree.nodes, tree.parents
+    rooted = np.zeros(len(nodes), dtype=bool)  # nodes of the tree grown from node 0
+    rooted[0] = True
+    for index in range(1, len(nodes)):  # parents precede children in both trees
+        rooted[index] = parents[index] >= 0 and rooted[parents[index]]
+    away = rooted & (np.hypot(*(nodes - nodes[0]).T) >= distance)
+    if not away.any():
+        return fallback
+    candidates = np.flatnonzero(away)
+    index = int(candidates[np.argmin(np.hypot(*(nodes[candidates] - np.asarray(goal)).T))])
+    chain = []
+    while index >= 0:
+        chain.append(index)
+        index = int(parents[index])
+    return nodes[chain[::-1]]
 
 
 def _trim(path: np.ndarray, length: float) -> np.ndarray:
