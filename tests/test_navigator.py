@@ -97,3 +97,21 @@ def test_escape_path_heads_for_the_far_node_nearest_the_goal():
     np.testing.assert_allclose(path, nodes[[0, 1, 2, 3]])  # not the goal tree's nodes
     fallback = np.array([[9.0, 9.0]])
     assert _escape_path(tree, goal, 10.0, fallback) is fallback
+
+
+@pytest.mark.slow
+def test_a_target_behind_the_robot_is_turned_to_on_the_spot(tmp_path):
+    import numpy as np
+
+    scenario = (
+        write(tmp_path, "", "[[-10, 0]]")
+        .read_text()
+        .replace("heading: {source: gnss}", "heading: {source: fused}")
+    )
+    (tmp_path / "behind.yaml").write_text(scenario)
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "behind.yaml"), "--out", str(out), "--no-record"]) == 0
+    track = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    assert track["x"].max() < -6.0 + 0.15  # v = 0 while it turns round, then straight back
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["distance_m"] < 4.0 + 0.5

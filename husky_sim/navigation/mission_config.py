@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from husky_sim.config import constrained
@@ -51,6 +52,11 @@ class NavigatorConfig:
     # (a wall between robot and goal hides the ground behind it, so the node nearest the goal
     # is where the robot already stands) toward the ends of what blocks the view.
     escape_after: int = constrained(2, min=1)
+    # A local target more than this far off the heading is turned to in place (v = 0, |w| at
+    # its limit): the controllers keep v >= v_min (0.1 m/s, thesis 5.2.3), which next to an
+    # obstacle would drive the robot into it while it turns round. Not with heading.source
+    # gnss, whose course estimate cannot see a turn on the spot.
+    turn_in_place: float = constrained(math.radians(60.0), unit="deg", min=0.0, max=180.0)
     escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode

@@ -27,6 +27,7 @@ from enum import Enum
 
 import numpy as np
 
+from husky_sim.control.controllers import tracking_errors
 from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission import WaypointMission
@@ -118,6 +119,9 @@ class Navigator(WaypointMission):
         self._sweep_age_s = lidar.period_s + lidar.config.latency_s + 1e-6  # a fresh sweep's
         self._needs_sweep = False
         self.sweeps = 0  # LiDAR sweeps received
+        # GNSS course cannot see a turn on the spot: with it the robot always rolls forward.
+        turn_blind = scenario.heading.source == "gnss"
+        self._turn_in_place = math.inf if turn_blind else self.config.turn_in_place
         if self.config.lidar_on_demand:
             sim.set_demand("lidar", self._wants_sweep)
         mount = sim.model.site("lidar").pos
@@ -183,6 +187,10 @@ class Navigator(WaypointMission):
                 self._revise(pose)
         if self.local is None or self.state == State.PAUSE:
             return Twist(0.0, 0.0)
+        _, heading_error = tracking_errors(pose, self.local.target)
+        if abs(heading_error) > self._turn_in_place:
+            limits = self.scenario.controller.limits
+            return Twist(0.0, limits.w_max if heading_error > 0 else limits.w_min)
         return self.controller.command(pose, self.local.target, self.sim.config.control_period)
 
     def _revise(self, pose: Pose2D) -> None:
