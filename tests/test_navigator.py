@@ -115,3 +115,13 @@ def test_a_target_behind_the_robot_is_turned_to_on_the_spot(tmp_path):
     assert track["x"].max() < -6.0 + 0.15  # v = 0 while it turns round, then straight back
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["distance_m"] < 4.0 + 0.5
+
+
+def test_truncate_keeps_the_first_metres_of_a_path():
+    import numpy as np
+
+    from husky_sim.navigation.navigator import _truncate
+
+    path = np.column_stack([np.arange(0.0, 10.5, 1.5), np.zeros(7)])  # vertices every 1.5 m
+    np.testing.assert_allclose(_truncate(path, 6.0)[:, 0], [0.0, 1.5, 3.0, 4.5, 6.0])
+    np.testing.assert_allclose(_truncate(path, 0.5)[:, 0], [0.0, 1.5])  # start + one kept

@@ -46,6 +46,10 @@ class NavigatorConfig:
     path_spacing_m: float = constrained(1.5, positive=True)
     path_precision_m: float = constrained(0.35, positive=True)
     trim_unreached_m: float = constrained(1.0, nonnegative=True)  # dropped from case-2 paths
+    # stop_and_plan follows a case-2 path (to the node nearest an unseen goal) at most this far
+    # before it stops and plans again: beyond that the path runs over ground seen from afar,
+    # sparsely, where a box can hide (continuous mode re-checks its path every period anyway).
+    max_unreached_path_m: float = constrained(6.0, positive=True)
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
     # From the escape_after-th plan without progress on, a not-reached plan heads for the tree
     # node nearest the goal among those at least escape_distance_m away: out of a pocket

@@ -365,6 +365,8 @@ class Navigator(WaypointMission):
                 path = _escape_path(result.tree, goal, config.escape_distance_m, path)
             if case == "not_reached":
                 path = _trim(path, config.trim_unreached_m)
+                if config.mode == "stop_and_plan":
+                    path = _truncate(path, config.max_unreached_path_m)
             if len(path) >= 2:
                 path = smooth_path(path, cloud_map, config.smoothing)
                 path = decimate(path, config.path_spacing_m, cloud_map)
@@ -436,6 +438,16 @@ def _escape_path(tree, goal, distance: float, fallback: np.ndarray) -> np.ndarra
         chain.append(index)
         index = int(parents[index])
     return nodes[chain[::-1]]
+
+
+def _truncate(path: np.ndarray, length: float) -> np.ndarray:
+    """The path's first `length` metres (its vertices up to there, the start always kept)."""
+    if len(path) <= 2:
+        return path
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    keep = along <= length
+    keep[:2] = True
+    return path[keep]
 
 
 def _trim(path: np.ndarray, length: float) -> np.ndarray:
