@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 
 from husky_sim.errors import InputError
 from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
+from husky_sim.planning.smoothing import arc_lengths
 from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 from husky_sim.sim.world_config import jittered
@@ -138,7 +139,7 @@ def _figures(navigator: Navigator, folder: Path, out_dir: Path, mode: str) -> No
 
 
 def _detour_ratio(plan: PlanRecord) -> float:
-    length = float(np.sum(np.hypot(*np.diff(plan.path, axis=0).T))) if len(plan.path) > 1 else 0.0
+    length = float(arc_lengths(plan.path)[-1])
     straight = float(np.hypot(plan.goal[0] - plan.start[0], plan.goal[1] - plan.start[1]))
     return length / straight if straight > 0 else 0.0
 

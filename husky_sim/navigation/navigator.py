@@ -35,7 +35,7 @@ from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.planning.blind_zone import with_blind_zone
 from husky_sim.planning.cloud_map import CloudMap
 from husky_sim.planning.rrt import RrtResult, build_cloud_map, plan_rrt_on_map
-from husky_sim.planning.smoothing import decimate, smooth_path
+from husky_sim.planning.smoothing import arc_lengths, decimate, smooth_path
 from husky_sim.types import Pose2D, Twist
 
 _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
@@ -326,10 +326,11 @@ class Navigator(WaypointMission):
             for when, points in self._memory
             if stamp - when <= config.obstacle_memory_s and when < stamp
         ]
-        obstacles = np.vstack([seen, *(points for _, points in self._memory)])
-        obstacles = obstacles[
-            np.hypot(obstacles[:, 0] - pose.x, obstacles[:, 1] - pose.y) <= config.crop_radius_m
-        ]
+        obstacles = seen
+        if self._memory:  # remembered points are cropped around the current pose
+            kept = np.vstack([points for _, points in self._memory])
+            near_now = np.hypot(kept[:, 0] - pose.x, kept[:, 1] - pose.y) <= config.crop_radius_m
+            obstacles = np.vstack([seen, kept[near_now]])
         if config.obstacle_memory_s > 0:
             self._memory.append((stamp, seen))
         traversable = with_blind_zone(traversable, np.array([pose.x, pose.y]), config.blind_zone)
@@ -444,8 +445,7 @@ def _truncate(path: np.ndarray, length: float) -> np.ndarray:
     """The path's first `length` metres (its vertices up to there, the start always kept)."""
     if len(path) <= 2:
         return path
-    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
-    keep = along <= length
+    keep = arc_lengths(path) <= length
     keep[:2] = True
     return path[keep]
 
@@ -454,8 +454,8 @@ def _trim(path: np.ndarray, length: float) -> np.ndarray:
     """The path less its last `length` metres (at least the start and one more point kept)."""
     if len(path) <= 2 or length <= 0:
         return path
-    remaining = np.concatenate([np.cumsum(np.hypot(*np.diff(path[::-1], axis=0).T))[::-1], [0.0]])
-    keep = remaining >= length
+    along = arc_lengths(path)
+    keep = along[-1] - along >= length
     keep[:2] = True
     return path[keep]
 

@@ -32,15 +32,24 @@ SUPPORT_UNSURE = 8
 
 
 @numba.njit(cache=True, nogil=True)
-def _obstacle_within(x: float, y: float, radius: float, grid) -> bool:
-    """Whether an obstacle point lies within `radius` (<=) of (x, y)."""
+def _cell_window(x: float, y: float, radius: float, grid) -> tuple[int, int, int, int]:
+    """(first row, last row, first column, last column) of the cells within `radius` of (x, y),
+    clipped to the grid."""
     rows, columns = grid[1], grid[2]
     ox, oy, scale = grid[3], grid[4], grid[5]
-    points, starts = grid[15], grid[16]
-    first_column = max(int((x - radius - ox) * scale), 0)
-    last_column = min(int((x + radius - ox) * scale), columns - 1)
-    first_row = max(int((y - radius - oy) * scale), 0)
-    last_row = min(int((y + radius - oy) * scale), rows - 1)
+    return (
+        max(int((y - radius - oy) * scale), 0),
+        min(int((y + radius - oy) * scale), rows - 1),
+        max(int((x - radius - ox) * scale), 0),
+        min(int((x + radius - ox) * scale), columns - 1),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _obstacle_within(x: float, y: float, radius: float, grid) -> bool:
+    """Whether an obstacle point lies within `radius` (<=) of (x, y)."""
+    columns, points, starts = grid[2], grid[15], grid[16]
+    first_row, last_row, first_column, last_column = _cell_window(x, y, radius, grid)
     limit = radius * radius
     for row in range(first_row, last_row + 1):
         base = row * columns
@@ -54,13 +63,8 @@ def _obstacle_within(x: float, y: float, radius: float, grid) -> bool:
 @numba.njit(cache=True, nogil=True)
 def _supported(x: float, y: float, grid) -> bool:
     """Whether a traversable representative lies within the support radius (<=) of (x, y)."""
-    rows, columns = grid[1], grid[2]
-    ox, oy, scale = grid[3], grid[4], grid[5]
-    support, radius = grid[12], grid[14]
-    first_column = max(int((x - radius - ox) * scale), 0)
-    last_column = min(int((x + radius - ox) * scale), columns - 1)
-    first_row = max(int((y - radius - oy) * scale), 0)
-    last_row = min(int((y + radius - oy) * scale), rows - 1)
+    columns, support, radius = grid[2], grid[12], grid[14]
+    first_row, last_row, first_column, last_column = _cell_window(x, y, radius, grid)
     limit = radius * radius
     for row in range(first_row, last_row + 1):
         base = row * columns

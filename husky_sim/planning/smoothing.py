@@ -91,6 +91,11 @@ def resample(vertices: np.ndarray, spacing: float) -> np.ndarray:
     return np.vstack(pieces)
 
 
+def arc_lengths(path: np.ndarray) -> np.ndarray:
+    """Distance (m) along the polyline (N, 2) from its first point to each of its points."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path[:, :2], axis=0).T))])
+
+
 def decimate(
     path: np.ndarray, spacing: float, cloud_map: CloudMap, rule: StartRule | None = None
 ) -> np.ndarray:
@@ -104,8 +109,7 @@ def decimate(
     points = _as_path(path)
     if len(points) <= 2:
         return points
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-    bucket = np.floor(arc / spacing)
+    bucket = np.floor(arc_lengths(points) / spacing)
     kept = np.flatnonzero(np.diff(bucket, prepend=-1.0) > 0)
     kept = np.unique(np.append(kept, len(points) - 1))
     if rule is None:
@@ -133,7 +137,7 @@ def _fit_spline(polyline: np.ndarray, tolerance: float) -> np.ndarray | None:
     count = len(polyline)
     if count < 3:
         return None
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(polyline, axis=0).T))])
+    arc = arc_lengths(polyline)
     parameter = arc / arc[-1]
     degree = min(3, count - 1)  # splprep needs more points than the degree
     weights = np.ones(count)

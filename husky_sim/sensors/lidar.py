@@ -31,7 +31,7 @@ from scipy import ndimage, special
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.sensors import kernels
-from husky_sim.sensors.raycast import Raycaster, tessellate_geom
+from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
 
 POINT_DTYPE = np.dtype(
@@ -356,10 +356,9 @@ def _terrain_slope_table(
         if geometry == np.uint32(0xFFFFFFFF) or not np.allclose(rotation, np.eye(3)):
             continue
         field = int(model.geom_dataid[geom_id])
-        rows, columns = int(model.hfield_nrow[field]), int(model.hfield_ncol[field])
-        half_x, half_y, top, _ = model.hfield_size[field]
-        first = model.hfield_adr[field]
-        heights = model.hfield_data[first : first + rows * columns].reshape(rows, columns) * top
+        heights = hfield_heights(model, field)
+        rows, columns = heights.shape
+        half_x, half_y = model.hfield_size[field][:2]
         dx, dy = 2.0 * half_x / (columns - 1), 2.0 * half_y / (rows - 1)
         smooth = ndimage.gaussian_filter(
             heights.astype(np.float64),

@@ -383,12 +383,20 @@ def _lathe(radii: np.ndarray, heights: np.ndarray, sides: int) -> tuple[np.ndarr
     return vertices, triangles[pole.sum(axis=1) < 2]
 
 
+def hfield_heights(model: mujoco.MjModel, field: int) -> np.ndarray:
+    """Heights (rows, columns) of heightfield `field` in metres above the geom's origin; row
+    r lies at y = -half_y + r dy, column c at x = -half_x + c dx (hfield_size half sizes)."""
+    rows, columns = int(model.hfield_nrow[field]), int(model.hfield_ncol[field])
+    first = model.hfield_adr[field]
+    top = model.hfield_size[field][2]
+    return model.hfield_data[first : first + rows * columns].reshape(rows, columns) * top
+
+
 def _heightfield(model: mujoco.MjModel, field: int) -> tuple[np.ndarray, np.ndarray]:
     """Top surface, sides and bottom of a MuJoCo heightfield, split into cells as MuJoCo does."""
     rows, columns = int(model.hfield_nrow[field]), int(model.hfield_ncol[field])
-    half_x, half_y, top, base = model.hfield_size[field]
-    first = model.hfield_adr[field]
-    elevation = model.hfield_data[first : first + rows * columns].reshape(rows, columns) * top
+    half_x, half_y, _, base = model.hfield_size[field]
+    elevation = hfield_heights(model, field)
     x = np.linspace(-half_x, half_x, columns)
     y = np.linspace(-half_y, half_y, rows)
     grid_x, grid_y = np.meshgrid(x, y)
