@@ -9,9 +9,11 @@ import pytest
 from scipy.spatial import cKDTree
 
 from husky_sim.planning.blind_zone import (
+    BlindMemory,
     BlindZoneConfig,
     blind_zone_points,
     blind_zone_reach,
+    in_blind_zone,
     with_blind_zone,
 )
 from husky_sim.planning.rrt import RrtConfig, plan_rrt
@@ -87,3 +89,59 @@ def test_the_planner_needs_the_rings_to_leave_the_start():
     result = plan_rrt(ROBOT, goal, filled, empty, np.random.default_rng(0), config)
     assert result.goal_reached
     np.testing.assert_allclose(result.path[-1], goal)
+
+
+def test_no_ring_reaches_past_an_obstacle_face():
+    """A crate face 1 m east hides the ground behind it: the fill stops at the face there, so
+    the planner gets no invented support through the crate."""
+    scan = ring_scan(first_ring=4.0)  # nothing seen within 4 m: the fill would reach 3.5 m
+    face_y = np.linspace(-0.5, 0.5, 21)
+    face = np.column_stack([np.full(21, ROBOT[0] + 1.0), ROBOT[1] + face_y, np.full(21, 0.5)])
+    config = BlindZoneConfig(max_radius=3.5, sectors=36)
+    free = blind_zone_points(scan, ROBOT, config)
+    capped = blind_zone_points(scan, ROBOT, config, obstacles=face)
+    offset = capped[:, :2] - ROBOT
+    east = np.abs(np.arctan2(offset[:, 1], offset[:, 0])) < math.radians(10)
+    assert np.hypot(*offset[east].T).max() <= 1.0 + 1e-6  # the face's sectors end at the face
+    west = np.abs(np.arctan2(offset[:, 1], offset[:, 0])) > math.radians(60)
+    assert np.hypot(*offset[west].T).max() == pytest.approx(3.5, abs=config.spacing)
+    assert len(capped) < len(free)
+    combined = with_blind_zone(scan, ROBOT, config, obstacles=face)
+    np.testing.assert_array_equal(combined[len(scan) :], capped)
+    np.testing.assert_array_equal(  # no obstacles: the ground alone decides
+        blind_zone_points(scan, ROBOT, config, obstacles=np.zeros((0, 3))), free
+    )
+
+
+def test_in_blind_zone_marks_points_nearer_than_their_sectors_ground():
+    scan = ring_scan(gap=(0.0, math.pi / 2))  # ground from 1.7 m, none to the north-east
+    config = BlindZoneConfig(max_radius=3.0, sectors=36)
+    probes = ROBOT + np.array(
+        [[1.0, -0.3], [2.5, -0.3], [1.0, 1.0], [1.7, 1.7], [2.5, 2.5], [-1.2, 0.0]]
+    )
+    hidden = in_blind_zone(probes, scan, ROBOT, config)
+    # 1 m south-east: under the first ring; 2.5 m: the ground there is seen; north-east: no
+    # ground within 3 m, so hidden out to max_radius and not beyond; west: under the ring.
+    np.testing.assert_array_equal(hidden, [True, False, True, True, False, True])
+    assert in_blind_zone(np.zeros((0, 3)), scan, ROBOT, config).shape == (0,)
+
+
+def test_blind_memory_recalls_an_old_rock_only_where_the_new_sweep_is_blind():
+    config = BlindZoneConfig(max_radius=3.5)
+    rock = np.array([[ROBOT[0] + 2.5, ROBOT[1], 0.2]])  # seen 2.5 m east at t = 10
+    moved = ROBOT + [1.5, 0.0]  # at t = 12 the robot stands 1 m from the rock
+    memory = BlindMemory(30.0, config)
+    memory.remember(10.0, rock)
+    near = ring_scan(first_ring=1.7) + [1.5, 0.0, 0.0]  # ground from 1.7 m around `moved`
+    np.testing.assert_array_equal(memory.recall(12.0, moved, near), rock)  # under the rings
+    np.testing.assert_array_equal(memory.recall(10.0, moved, near), np.zeros((0, 3)))  # own
+    # From where the ground around the rock is seen (beyond 1.7 m), the new sweep decides.
+    assert len(memory.recall(12.0, ROBOT, ring_scan(first_ring=1.7))) == 0
+    assert len(memory.recall(41.0, moved, near)) == 0  # 31 s later: forgotten
+    assert len(memory.recall(12.0, moved, near)) == 0  # and gone for good
+    memory.remember(11.0, rock)
+    memory.remember(11.0, rock)  # one copy per sweep
+    assert len(memory.recall(12.0, moved, near)) == 1
+    off = BlindMemory(0.0, config)
+    off.remember(10.0, rock)
+    assert len(off.recall(12.0, moved, near)) == 0

@@ -125,3 +125,35 @@ def test_truncate_keeps_the_first_metres_of_a_path():
     path = np.column_stack([np.arange(0.0, 10.5, 1.5), np.zeros(7)])  # vertices every 1.5 m
     np.testing.assert_allclose(_truncate(path, 6.0)[:, 0], [0.0, 1.5, 3.0, 4.5, 6.0])
     np.testing.assert_allclose(_truncate(path, 0.5)[:, 0], [0.0, 1.5])  # start + one kept
+
+
+@pytest.mark.slow
+def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path):
+    """Continuous mode: the periodic plans around a walled-in waypoint are not attempts, so
+    the stall timeout is what ends the circling; the next waypoint is then reached."""
+    from husky_sim.navigation.navigator import run_navigation
+    from husky_sim.scenario import load_scenario
+
+    walls = ", ".join(
+        f"{{type: wall, pos: [{x}, {y}], yaw: {yaw}, size: [7.3, 0.3, 1.5]}}"
+        for x, y, yaw in ((5, 3.5, 0), (5, -3.5, 0), (1.5, 0, 90), (8.5, 0, 90))
+    )
+    text = (
+        write(tmp_path, walls, "[[5, 0], [-6, 6]]")
+        .read_text()
+        .replace("duration: 200", "duration: 120")
+        .replace(
+            "navigator: {classifier: ground_truth,",
+            "navigator: {mode: continuous, stall_timeout_s: 20, classifier: ground_truth,",
+        )
+    )
+    (tmp_path / "walled.yaml").write_text(text)
+    result, navigator = run_navigation(
+        load_scenario(tmp_path / "walled.yaml"), tmp_path / "out", record=False
+    )
+    metrics = result.metrics
+    assert metrics["success"] and metrics["collisions"] == 0
+    assert metrics["waypoints_skipped"] == 1 and metrics["waypoints_reached"] == 1
+    skips = [(t, note) for t, note in navigator.state_log if "skipped waypoint 1" in note]
+    assert len(skips) == 1 and "not 1 m closer in" in skips[0][1]
+    assert 20.0 < skips[0][0] < 60.0  # after the 20 s timeout, not long after

@@ -51,6 +51,8 @@ class NavigatorConfig:
     # sparsely, where a box can hide (continuous mode re-checks its path every period anyway).
     max_unreached_path_m: float = constrained(6.0, positive=True)
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
+    # A waypoint not 1 m closer (navigator.STALL_M) for this long is skipped too.
+    stall_timeout_s: float = constrained(120.0, positive=True)
     # From the escape_after-th plan without progress on, a not-reached plan heads for the tree
     # node nearest the goal among those at least escape_distance_m away: out of a pocket
     # (a wall between robot and goal hides the ground behind it, so the node nearest the goal
@@ -61,14 +63,19 @@ class NavigatorConfig:
     # obstacle would drive the robot into it while it turns round. Not with heading.source
     # gnss, whose course estimate cannot see a turn on the spot.
     turn_in_place: float = constrained(math.radians(60.0), unit="deg", min=0.0, max=180.0)
+    # ... and, from a start inside an obstacle's margin (nearer than rrt.robot_radius), a first
+    # target more than this far off: the RRT checked the straight way out, and a wide arc
+    # toward it swings the bumper into what is beside the robot.
+    turn_in_place_escaping: float = constrained(math.radians(15.0), unit="deg", min=0.0, max=180.0)
     escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode
     # Cast the LiDAR only for the sweeps the navigator reads (and the recording logs): the
     # same sweeps at the same times, 10-20x fewer casts; false casts every sweep at its rate.
     lidar_on_demand: bool = constrained(True)
-    # Obstacle points of the sweeps classified in the last obstacle_memory_s seconds join the
-    # current ones (world frame): a rock seen from afar stays an obstacle when, close up, its
-    # top looks like ground to the classifier. 0 (default): the current sweep only, as the
-    # thesis; 6 s was measured to add more false obstacles than it saved in continuous mode.
-    obstacle_memory_s: float = constrained(0.0, nonnegative=True)
+    # Obstacle points of the sweeps classified in the last blind_memory_s seconds that now lie
+    # in the current sweep's blind zone (nearer than its nearest ground return in their sector)
+    # join its obstacles: the LiDAR loses a 0.25 m rock under its lowest beam within about
+    # 1.1 m, and a trunk within its 0.8 m minimum range. Elsewhere the current sweep decides.
+    # 0: the current sweep only, as the thesis.
+    blind_memory_s: float = constrained(30.0, nonnegative=True)

@@ -7,8 +7,8 @@ estimated heading, LiDAR height), add the blind-zone rings, plan with RRT, then
 1. goal reached      -> follow the smoothed path;
 2. goal not reached  -> follow the path to the node nearest the goal, less its last metre, and
                         re-plan to the same waypoint;
-3. goal unreachable  -> (goal inside an obstacle, or no progress after `max_attempts` plans)
-                        skip to the next waypoint.
+3. goal unreachable  -> (goal inside an obstacle, no progress after `max_attempts` plans, or
+                        not `STALL_M` closer for `stall_timeout_s`) skip to the next waypoint.
 
 Modes: `stop_and_plan` (the thesis: the robot holds still while it classifies and plans; the
 simulated clock advances by `planning_time_s`, a fixed figure so that runs stay bit-for-bit
@@ -32,7 +32,7 @@ from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission import WaypointMission
 from husky_sim.navigation.mission_config import NavigatorConfig
-from husky_sim.planning.blind_zone import with_blind_zone
+from husky_sim.planning.blind_zone import BlindMemory, with_blind_zone
 from husky_sim.planning.cloud_map import CloudMap
 from husky_sim.planning.rrt import RrtResult, build_cloud_map, plan_rrt_on_map
 from husky_sim.planning.smoothing import arc_lengths, decimate, smooth_path
@@ -42,6 +42,13 @@ _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4
 # A plan "made progress" when the robot got this much closer to the waypoint since the best so
 # far (and a continuous-mode revision is adopted when its path ends this much closer).
 PROGRESS_M = 0.1
+# Continuous mode looks for a better plan than a not-reached path only once the robot has moved
+# this far since that path was planned: the LiDAR sees all round, so while the robot turns on
+# the spot its view is the same, and a fresh random tree would only turn it the other way.
+REVISE_AFTER_M = 0.5
+# A waypoint the robot has not come this much closer to within stall_timeout_s is skipped: in
+# continuous mode the periodic plans, which do not count as attempts, can keep it circling.
+STALL_M = 1.0
 
 
 class State(Enum):
@@ -65,6 +72,7 @@ class PlanRecord:
     start: tuple[float, float]
     goal: tuple[float, float]
     path: np.ndarray
+    start_clearance: float = math.inf  # m from the start to the nearest obstacle point
     result: RrtResult | None = None
     traversable: np.ndarray | None = None
     obstacles: np.ndarray | None = None
@@ -88,6 +96,8 @@ class _Progress:
     waypoint: int = -1
     attempts: int = 0
     best_distance: float = math.inf
+    stall_distance: float = math.inf  # the distance STALL_M closer than which ...
+    stall_since: float = 0.0  # ... the robot has not come since this time
 
 
 class Navigator(WaypointMission):
@@ -109,8 +119,10 @@ class Navigator(WaypointMission):
         self._resume_at = 0.0
         self._local_for = -1
         self._local_case = ""
+        self._local_from = (0.0, 0.0)  # where the local path was planned
+        self._escaping = False  # ... from inside an obstacle's margin
         self._perception: _Perception | None = None
-        self._memory: list[tuple[float, np.ndarray]] = []  # (sweep stamp, obstacle points)
+        self._memory = BlindMemory(self.config.blind_memory_s, self.config.blind_zone)
         self.checks = 0  # continuous mode: clear-path checks of a kept path
         self.blocked = 0  # ... and the ones that found it blocked
         self._next_replan = 0.0
@@ -122,6 +134,7 @@ class Navigator(WaypointMission):
         # GNSS course cannot see a turn on the spot: with it the robot always rolls forward.
         turn_blind = scenario.heading.source == "gnss"
         self._turn_in_place = math.inf if turn_blind else self.config.turn_in_place
+        self._turn_escaping = math.inf if turn_blind else self.config.turn_in_place_escaping
         if self.config.lidar_on_demand:
             sim.set_demand("lidar", self._wants_sweep)
         mount = sim.model.site("lidar").pos
@@ -188,7 +201,10 @@ class Navigator(WaypointMission):
         if self.local is None or self.state == State.PAUSE:
             return Twist(0.0, 0.0)
         _, heading_error = tracking_errors(pose, self.local.target)
-        if abs(heading_error) > self._turn_in_place:
+        turn_beyond = self._turn_in_place
+        if self._escaping and self.local.target_index == 0:  # the way out, from in the margin
+            turn_beyond = min(turn_beyond, self._turn_escaping)
+        if abs(heading_error) > turn_beyond:
             limits = self.scenario.controller.limits
             return Twist(0.0, limits.w_max if heading_error > 0 else limits.w_min)
         return self.controller.command(pose, self.local.target, self.sim.config.control_period)
@@ -207,7 +223,9 @@ class Navigator(WaypointMission):
             self.recorder.log_text(f"navigator: path ahead blocked at t={self.sim.time:.1f} s")
             self._plan(pose, periodic=True)
         elif self._local_case == "not_reached":
-            self._plan(pose, periodic=True, only_if_closer=True)
+            moved = math.hypot(pose.x - self._local_from[0], pose.y - self._local_from[1])
+            if moved >= REVISE_AFTER_M:
+                self._plan(pose, periodic=True, only_if_closer=True)
 
     def _ahead_clear(self, pose: Pose2D) -> bool:
         """Whether the rest of the local path, from the robot, is valid on the latest cloud."""
@@ -230,8 +248,10 @@ class Navigator(WaypointMission):
         progress = self._progress
         if progress.waypoint != index:
             self._progress = progress = _Progress(waypoint=index)
+        distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+        if distance < progress.stall_distance - STALL_M:
+            progress.stall_distance, progress.stall_since = distance, self.sim.time
         if not periodic:
-            distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
             if distance < progress.best_distance - PROGRESS_M:
                 progress.best_distance, progress.attempts = distance, 0
             progress.attempts += 1
@@ -242,19 +262,20 @@ class Navigator(WaypointMission):
         self._log_plan(record)
         self.cases[record.case] += 1
         self._next_replan = self.sim.time + self.config.replan_period_s
-        if only_if_closer and record.case == "not_reached":
+        stalled_s = self.sim.time - progress.stall_since
+        stalled = stalled_s > self.config.stall_timeout_s
+        if only_if_closer and record.case == "not_reached" and not stalled:
             ends = [self.local.waypoints[-1], record.path[-1]]
             old, new = (math.hypot(end[0] - goal[0], end[1] - goal[1]) for end in ends)
             if new > old - PROGRESS_M:
                 return  # no better than the path being followed
-        gave_up = progress.attempts > self.config.max_attempts
-        if record.case == "unreachable" or gave_up or len(record.path) < 2:
-            self._skip(
-                index,
-                "goal inside an obstacle"
-                if record.case == "unreachable"
-                else f"no progress after {progress.attempts} plans",
-            )
+        why = f"not {STALL_M:g} m closer in {stalled_s:.0f} s" if stalled else ""
+        if record.case == "unreachable":
+            why = "goal inside an obstacle"
+        elif progress.attempts > self.config.max_attempts or len(record.path) < 2:
+            why = f"no progress after {progress.attempts} plans"
+        if why:
+            self._skip(index, why)
             return
         self.local = WaypointTracker(
             record.path[1:],
@@ -264,6 +285,9 @@ class Navigator(WaypointMission):
         )
         self._local_for = index
         self._local_case = record.case
+        self._local_from = (pose.x, pose.y)
+        clearance = record.start_clearance
+        self._escaping = clearance < self.config.rrt.robot_radius
         if self.config.mode == "stop_and_plan":
             self._resume_at = self.sim.time + self.config.planning_time_s
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
@@ -321,19 +345,10 @@ class Navigator(WaypointMission):
         traversable = world[usable & classification.traversable_mask]
         seen = world[usable & ~classification.traversable_mask]
         stamp = self.cloud.stamp
-        self._memory = [
-            (when, points)
-            for when, points in self._memory
-            if stamp - when <= config.obstacle_memory_s and when < stamp
-        ]
-        obstacles = seen
-        if self._memory:  # remembered points are cropped around the current pose
-            kept = np.vstack([points for _, points in self._memory])
-            near_now = np.hypot(kept[:, 0] - pose.x, kept[:, 1] - pose.y) <= config.crop_radius_m
-            obstacles = np.vstack([seen, kept[near_now]])
-        if config.obstacle_memory_s > 0:
-            self._memory.append((stamp, seen))
-        traversable = with_blind_zone(traversable, np.array([pose.x, pose.y]), config.blind_zone)
+        robot = np.array([pose.x, pose.y])
+        obstacles = np.vstack([seen, self._memory.recall(stamp, robot, traversable)])
+        self._memory.remember(stamp, seen)
+        traversable = with_blind_zone(traversable, robot, config.blind_zone, obstacles=obstacles)
         began = time.perf_counter()
         cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
         self._perception = _Perception(
@@ -383,6 +398,7 @@ class Navigator(WaypointMission):
             start=start,
             goal=goal,
             path=path,
+            start_clearance=result.start_clearance,
             result=result if keep else None,
             traversable=traversable if keep else None,
             obstacles=obstacles if keep else None,

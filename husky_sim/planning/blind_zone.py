@@ -3,12 +3,13 @@
 A LiDAR 0.7 m up with a 22.5 deg lower field of view sees no ground closer than about 1.7 m, and
 the first rings are sparse, so an RRT whose nodes need a traversable point within epsilon cannot
 leave the start. As the thesis did, fill the gap with concentric rings of points centred on the
-robot, each sector reaching out to the nearest real ground return in that direction (or to
-`max_radius` where the sector has none within it, e.g. behind an obstacle). The points are
+robot, each sector reaching out to the nearest real return in that direction: ground, or an
+obstacle when the caller passes them (nothing is known behind an obstacle's visible face, so
+nothing is filled there), or `max_radius` where the sector has none within it. The points are
 `spacing` apart along and across the rings, so every point of the filled disc lies within
 spacing / sqrt(2) of one: keep spacing <= epsilon * sqrt(2) for full support.
 
-Obstacles are not consulted: the planner's clearance test still rejects ring points near them.
+The planner's clearance test still rejects ring points near obstacles.
 """
 
 from __future__ import annotations
@@ -46,11 +47,14 @@ def blind_zone_points(
     robot_xy: np.ndarray,
     config: BlindZoneConfig = BlindZoneConfig(),  # noqa: B008 - frozen, immutable
     ground_z: float | None = None,
+    obstacles: np.ndarray | None = None,
 ) -> np.ndarray:
     """The artificial ring points (K, 3), world frame. Their z is `ground_z`, or by default the
-    median z of the `ground_neighbours` returns nearest the robot (0 with no returns)."""
+    median z of the `ground_neighbours` returns nearest the robot (0 with no returns). With
+    `obstacles`, no sector reaches past its nearest obstacle point either."""
     cloud = check_cloud(traversable, "traversable", allow_empty=True)
-    return _ring_points(cloud, as_point(robot_xy, "robot_xy"), config, ground_z)
+    robot = as_point(robot_xy, "robot_xy")
+    return _ring_points(cloud, robot, config, ground_z, _cap(obstacles, robot, config))
 
 
 def with_blind_zone(
@@ -58,13 +62,34 @@ def with_blind_zone(
     robot_xy: np.ndarray,
     config: BlindZoneConfig = BlindZoneConfig(),  # noqa: B008 - frozen, immutable
     ground_z: float | None = None,
+    obstacles: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The traversable cloud (N, 2 or 3) followed by the blind-zone points (K, same columns)."""
+    """The traversable cloud (N, 2 or 3) followed by the blind-zone points (K, same columns);
+    `obstacles` as in `blind_zone_points`."""
     cloud = check_cloud(traversable, "traversable", allow_empty=True)
-    fill = _ring_points(cloud, as_point(robot_xy, "robot_xy"), config, ground_z)
+    robot = as_point(robot_xy, "robot_xy")
+    fill = _ring_points(cloud, robot, config, ground_z, _cap(obstacles, robot, config))
     if cloud.shape[1] == 2:
         fill = fill[:, :2]
     return np.vstack([cloud[:, : fill.shape[1]], fill])
+
+
+def in_blind_zone(
+    points: np.ndarray,
+    traversable: np.ndarray,
+    robot_xy: np.ndarray,
+    config: BlindZoneConfig = BlindZoneConfig(),  # noqa: B008 - frozen, immutable
+) -> np.ndarray:
+    """Mask (N,) of the points (N, 2+) nearer to the robot than the nearest ground return of
+    their sector (`blind_zone_reach`): where the traversable cloud says nothing."""
+    robot = as_point(robot_xy, "robot_xy")
+    reach = blind_zone_reach(traversable, robot, config)
+    offset = np.asarray(points, dtype=np.float64)[:, :2] - robot
+    distance = np.hypot(offset[:, 0], offset[:, 1])
+    inside = distance < config.max_radius
+    hidden = np.zeros(len(offset), dtype=bool)
+    hidden[inside] = distance[inside] < reach[_sector(offset[inside], config.sectors)]
+    return hidden
 
 
 def _reach(near: np.ndarray, config: BlindZoneConfig) -> np.ndarray:
@@ -75,11 +100,23 @@ def _reach(near: np.ndarray, config: BlindZoneConfig) -> np.ndarray:
     return reach
 
 
+def _cap(obstacles: np.ndarray | None, robot: np.ndarray, config: BlindZoneConfig) -> np.ndarray:
+    """Per sector, the distance to the nearest obstacle point (max_radius without one)."""
+    if obstacles is None:
+        return np.full(config.sectors, config.max_radius)
+    cloud = check_cloud(obstacles, "obstacles", allow_empty=True)
+    return _reach(_near(cloud, robot, config), config)
+
+
 def _ring_points(
-    cloud: np.ndarray, robot: np.ndarray, config: BlindZoneConfig, ground_z: float | None
+    cloud: np.ndarray,
+    robot: np.ndarray,
+    config: BlindZoneConfig,
+    ground_z: float | None,
+    cap: np.ndarray,
 ) -> np.ndarray:
     near = _near(cloud, robot, config)
-    reach = _reach(near, config)
+    reach = np.minimum(_reach(near, config), cap)
     radii = np.arange(0.0, config.max_radius + 1e-9, config.spacing)
     counts = np.maximum(1, np.ceil(2 * math.pi * radii / config.spacing)).astype(int)
     ring = np.repeat(radii, counts)
@@ -120,3 +157,42 @@ def _ground_height(
     count = min(config.ground_neighbours, len(near))
     nearest = np.argpartition(squared, count - 1)[:count]
     return float(np.median(near[nearest, 2]))
+
+
+class BlindMemory:
+    """Obstacle points of recent sweeps, recalled where the current sweep is blind.
+
+    The LiDAR loses a low rock under its lowest beam (a 0.25 m rock within about 1.1 m) and a
+    trunk nearer than its minimum range, just as the robot gets close. The obstacle points of
+    the sweeps of the last `seconds` are kept (world frame) and, for a new sweep, those that lie
+    in its blind zone (`in_blind_zone`: nearer than the ground it sees in their sector) join its
+    obstacles; wherever the new sweep sees the ground, it alone decides.
+    """
+
+    def __init__(
+        self,
+        seconds: float,
+        config: BlindZoneConfig = BlindZoneConfig(),  # noqa: B008 - frozen, immutable
+    ) -> None:
+        self.seconds = seconds
+        self.config = config
+        self._sweeps: list[tuple[float, np.ndarray]] = []  # (stamp, obstacle points (K, 3))
+
+    def recall(self, stamp: float, robot_xy: np.ndarray, traversable: np.ndarray) -> np.ndarray:
+        """The remembered points (K, 3) of sweeps older than `stamp` by at most `seconds`
+        that lie in the blind zone of the sweep `stamp` (its traversable cloud), about
+        `robot_xy`. Older sweeps are forgotten."""
+        self._sweeps = [
+            (when, pts) for when, pts in self._sweeps if 0 < stamp - when <= self.seconds
+        ]
+        robot = as_point(robot_xy, "robot_xy")
+        kept = [np.empty((0, 3))]
+        for _, points in self._sweeps:  # a box around the blind zone first: cheap
+            kept.append(points[np.abs(points[:, :2] - robot).max(axis=1) <= self.config.max_radius])
+        kept = np.vstack(kept)
+        return kept[in_blind_zone(kept, traversable, robot, self.config)]
+
+    def remember(self, stamp: float, obstacles: np.ndarray) -> None:
+        """Keep a sweep's obstacle points (N, 3), world frame (once per stamp)."""
+        if self.seconds > 0 and all(when != stamp for when, _ in self._sweeps):
+            self._sweeps.append((stamp, check_cloud(obstacles, "obstacles", allow_empty=True)))
