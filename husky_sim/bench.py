@@ -105,13 +105,15 @@ def mujoco_lidar_scan_ms(columns: int, repeats: int) -> float | None:
 def replan_figures(repeats: int) -> dict[str, float]:
     """Median ms of: CNN classification of one 1024 x 128 scan, one RRT plan (thesis settings,
     goal hidden behind the wall at waypoint 4: the search uses all 1000 nodes), and a whole
-    re-plan (classify, world frame, crop, blind zone, map, plan, smooth) as the navigator does
-    it. rrt_plan_ms includes building the map."""
+    re-plan as the navigator does it (its perception step: classify, world frame, crop,
+    overhead points, blind-zone memory and rings, map; then plan and smooth). rrt_plan_ms
+    includes building the map."""
     from husky_sim.navigation.mission_config import NavigatorConfig
+    from husky_sim.navigation.perception import SweepPerception
     from husky_sim.perception.traversability import TraversabilityClassifier
-    from husky_sim.planning.blind_zone import with_blind_zone
-    from husky_sim.planning.rrt import RrtConfig, build_cloud_map, plan_rrt_on_map
+    from husky_sim.planning.rrt import plan_rrt_on_map
     from husky_sim.planning.smoothing import smooth_path
+    from husky_sim.types import Pose2D
 
     sim = Simulation(
         build_world(load_world(WORLDS_DIR / "obstacle_course.yaml")),
@@ -122,26 +124,22 @@ def replan_figures(repeats: int) -> dict[str, float]:
         LidarConfig(), sim.model, sim.semantics, sensor_rng(0, "lidar"), raycaster
     ).sample(sim.data)
     classifier = TraversabilityClassifier()
-    goal, config = (-9.0, 15.588), RrtConfig()
-    crop = NavigatorConfig().crop_radius_m
+    goal, config = (-9.0, 15.588), NavigatorConfig()
+    pose = Pose2D(0.0, 18.0, 3.1416)
+    mount = sim.model.site("lidar").pos
 
     def replan(seed: int) -> tuple[float, float, float]:
         began = time.perf_counter()
-        classification = classifier.classify(cloud)
-        classified = time.perf_counter()
-        traversable, obstacles = classifier.split_world(cloud, classification.traversable_mask)
-        traversable, obstacles = (  # the navigator's crop around the robot
-            points[np.hypot(points[:, 0], points[:, 1] - 18.0) <= crop] for points in
-            (traversable, obstacles)
-        )  # fmt: skip
-        traversable = with_blind_zone(traversable, np.array([0.0, 18.0]))
+        seen = SweepPerception(config, classifier, mount).perceive(cloud, pose)
         planning = time.perf_counter()
-        cloud_map = build_cloud_map(traversable, obstacles, config)
-        result = plan_rrt_on_map((0.0, 18.0), goal, cloud_map, np.random.default_rng(seed), config)
+        result = plan_rrt_on_map(
+            (pose.x, pose.y), goal, seen.cloud_map, np.random.default_rng(seed), config.rrt
+        )
         planned = time.perf_counter()
         if len(result.path) >= 2:
-            smooth_path(result.path, cloud_map)
-        return classified - began, planned - planning, time.perf_counter() - began
+            smooth_path(result.path, seen.cloud_map)
+        plan = seen.map_time_s + planned - planning
+        return seen.classify_time_s, plan, time.perf_counter() - began
 
     replan(0)  # warm-up
     runs = [replan(seed) for seed in range(max(repeats, 3))]

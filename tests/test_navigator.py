@@ -86,17 +86,17 @@ def test_escape_path_heads_for_the_far_node_nearest_the_goal():
 
     import numpy as np
 
-    from husky_sim.navigation.navigator import _escape_path
+    from husky_sim.navigation.local_paths import escape_path
 
     # A start tree along a wall (y = 0 side) and a second root (a goal tree) nearer the goal.
     nodes = np.array([[0, 0], [1, 0], [2, 0], [3.5, 0], [0.5, 0.5], [3.2, 2.9], [3.0, 3.0]])
     parents = np.array([-1, 0, 1, 2, 0, -1, 5])
     tree = SimpleNamespace(nodes=nodes.astype(float), parents=parents)
     goal = (3.0, 4.0)
-    path = _escape_path(tree, goal, 3.0, np.zeros((1, 2)))
+    path = escape_path(tree, goal, 3.0, np.zeros((1, 2)))
     np.testing.assert_allclose(path, nodes[[0, 1, 2, 3]])  # not the goal tree's nodes
     fallback = np.array([[9.0, 9.0]])
-    assert _escape_path(tree, goal, 10.0, fallback) is fallback
+    assert escape_path(tree, goal, 10.0, fallback) is fallback
 
 
 @pytest.mark.slow
@@ -120,11 +120,11 @@ def test_a_target_behind_the_robot_is_turned_to_on_the_spot(tmp_path):
 def test_truncate_keeps_the_first_metres_of_a_path():
     import numpy as np
 
-    from husky_sim.navigation.navigator import _truncate
+    from husky_sim.navigation.local_paths import truncate
 
     path = np.column_stack([np.arange(0.0, 10.5, 1.5), np.zeros(7)])  # vertices every 1.5 m
-    np.testing.assert_allclose(_truncate(path, 6.0)[:, 0], [0.0, 1.5, 3.0, 4.5, 6.0])
-    np.testing.assert_allclose(_truncate(path, 0.5)[:, 0], [0.0, 1.5])  # start + one kept
+    np.testing.assert_allclose(truncate(path, 6.0)[:, 0], [0.0, 1.5, 3.0, 4.5, 6.0])
+    np.testing.assert_allclose(truncate(path, 0.5)[:, 0], [0.0, 1.5])  # start + one kept
 
 
 @pytest.mark.slow
@@ -157,3 +157,6 @@ def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path)
     skips = [(t, note) for t, note in navigator.state_log if "skipped waypoint 1" in note]
     assert len(skips) == 1 and "not 1 m closer in" in skips[0][1]
     assert 20.0 < skips[0][0] < 60.0  # after the 20 s timeout, not long after
+    assert metrics["skips"] == [
+        {"waypoint": 1, "t": round(skips[0][0], 2), "why": skips[0][1].split(": ", 1)[1]}
+    ]

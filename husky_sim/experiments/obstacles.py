@@ -38,7 +38,7 @@ def run_obstacles_experiment(
     base = load_scenario(scenario)
     if base.navigator is None:
         raise InputError(f"{scenario}: navigator: the obstacles experiment needs a navigator")
-    rows = []
+    rows, skips = [], []
     for mode in modes:
         for seed in range(seeds):
             scenario = replace(
@@ -51,12 +51,17 @@ def run_obstacles_experiment(
             result, navigator = run_navigation(scenario, folder, record=False, keep_clouds=60)
             metrics = result.metrics
             rows.append(_row(mode, seed, metrics))
+            skips += [
+                f"- {mode}, seed {seed}: waypoint {skip['waypoint']} at {skip['t']:.0f} s, "
+                f"{skip['why']}"
+                for skip in metrics.get("skips", [])
+            ]
             if seed == 0:
                 _figures(navigator, folder, out_dir, mode)
     success = {
         mode: float(np.mean([r["success"] for r in rows if r["mode"] == mode])) for mode in modes
     }
-    _write_tables(rows, out_dir, success, seeds)
+    _write_tables(rows, out_dir, success, seeds, skips)
     metrics = {"experiment": "obstacles", "seeds": seeds, "rows": rows, "success_rate": success}
     write_metrics(out_dir / "metrics.json", metrics)
     return metrics
@@ -92,7 +97,9 @@ def _ms(seconds: float | None) -> float | None:
     return None if seconds is None else round(1000.0 * seconds, 1)
 
 
-def _write_tables(rows: list[dict], out_dir: Path, success: dict, seeds: int) -> None:
+def _write_tables(
+    rows: list[dict], out_dir: Path, success: dict, seeds: int, skips: list[str]
+) -> None:
     write_rows_csv(out_dir / "table.csv", rows)
     names = list(rows[0])
     lines = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
@@ -106,6 +113,8 @@ def _write_tables(rows: list[dict], out_dir: Path, success: dict, seeds: int) ->
         f"success rate, {mode}: {100 * rate:.0f} % of {seeds} seed(s)"
         for mode, rate in success.items()
     ]
+    if skips:
+        lines += ["", "skipped waypoints:", *skips]
     atomic_write_text(out_dir / "table.md", "\n".join(lines) + "\n")
 
 

@@ -30,12 +30,12 @@ import numpy as np
 from husky_sim.control.controllers import tracking_errors
 from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
+from husky_sim.navigation.local_paths import escape_path, trim, truncate
 from husky_sim.navigation.mission import WaypointMission
 from husky_sim.navigation.mission_config import NavigatorConfig
-from husky_sim.planning.blind_zone import BlindMemory, with_blind_zone
-from husky_sim.planning.cloud_map import CloudMap
-from husky_sim.planning.rrt import RrtResult, build_cloud_map, plan_rrt_on_map
-from husky_sim.planning.smoothing import arc_lengths, decimate, smooth_path
+from husky_sim.navigation.perception import Perception, SweepPerception
+from husky_sim.planning.rrt import RrtResult, plan_rrt_on_map
+from husky_sim.planning.smoothing import decimate, smooth_path
 from husky_sim.types import Pose2D, Twist
 
 _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
@@ -78,19 +78,6 @@ class PlanRecord:
     obstacles: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
-class _Perception:
-    """One classified sweep in the world frame around an estimated pose, with its map."""
-
-    stamp: float
-    pose: Pose2D
-    classify_time_s: float
-    map_time_s: float  # building the validity map: part of the plan time
-    traversable: np.ndarray
-    obstacles: np.ndarray
-    cloud_map: CloudMap
-
-
 @dataclass
 class _Progress:
     waypoint: int = -1
@@ -108,21 +95,19 @@ class Navigator(WaypointMission):
         if "lidar" not in self.suite.sensors:
             raise InputError("sensors.lidar.enabled: the navigator needs the LiDAR")
         self.config: NavigatorConfig = scenario.navigator
-        self.classifier = classifier
         self.state = State.WAIT_SENSORS
         self.cloud = None
         self.local: WaypointTracker | None = None
         self.plans: list[PlanRecord] = []
         self.cases = {"reached": 0, "not_reached": 0, "unreachable": 0}
         self.skipped = 0
+        self.skips: list[dict] = []  # per skipped waypoint: its number, when, and why
         self._progress = _Progress()
         self._resume_at = 0.0
         self._local_for = -1
         self._local_case = ""
         self._local_from = (0.0, 0.0)  # where the local path was planned
         self._escaping = False  # ... from inside an obstacle's margin
-        self._perception: _Perception | None = None
-        self._memory = BlindMemory(self.config.blind_memory_s, self.config.blind_zone)
         self.checks = 0  # continuous mode: clear-path checks of a kept path
         self.blocked = 0  # ... and the ones that found it blocked
         self._next_replan = 0.0
@@ -137,8 +122,7 @@ class Navigator(WaypointMission):
         self._turn_escaping = math.inf if turn_blind else self.config.turn_in_place_escaping
         if self.config.lidar_on_demand:
             sim.set_demand("lidar", self._wants_sweep)
-        mount = sim.model.site("lidar").pos
-        self._mount = np.array([mount[0], mount[1]], dtype=float)
+        self.perception = SweepPerception(self.config, classifier, sim.model.site("lidar").pos)
         self.state_log: list[tuple[float, str]] = []
 
     # --- measurements ---------------------------------------------------------------------
@@ -230,7 +214,7 @@ class Navigator(WaypointMission):
     def _ahead_clear(self, pose: Pose2D) -> bool:
         """Whether the rest of the local path, from the robot, is valid on the latest cloud."""
         self.checks += 1
-        perception = self._perceive(pose)
+        perception = self.perception.perceive(self.cloud, pose)
         local = self.local
         ahead = np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]])
         cloud_map = perception.cloud_map
@@ -255,7 +239,7 @@ class Navigator(WaypointMission):
             if distance < progress.best_distance - PROGRESS_M:
                 progress.best_distance, progress.attempts = distance, 0
             progress.attempts += 1
-        record = self._run_planner(pose, goal, index, self._perceive(pose))
+        record = self._run_planner(pose, goal, index, self.perception.perceive(self.cloud, pose))
         if record.case == "reached":
             progress.attempts = 0  # a whole path to the goal is progress
         self.plans.append(record)
@@ -329,41 +313,12 @@ class Navigator(WaypointMission):
     def _skip(self, index: int, why: str) -> None:
         self.tracker.target_index += 1
         self.skipped += 1
+        self.skips.append({"waypoint": index + 1, "t": round(self.sim.time, 2), "why": why})
         self.local = None
         self._set_state(State.PLAN, f"skipped waypoint {index + 1}: {why}")
 
-    def _perceive(self, pose: Pose2D) -> _Perception:
-        """Classify the latest sweep and map it around the estimated pose (once per sweep)."""
-        cached = self._perception
-        if cached is not None and cached.stamp == self.cloud.stamp and cached.pose == pose:
-            return cached
-        config = self.config
-        classification = self.classifier.classify(self.cloud)
-        world = self._to_world(self.cloud, pose)
-        near = np.hypot(world[:, 0] - pose.x, world[:, 1] - pose.y) <= config.crop_radius_m
-        usable = near & classification.valid
-        traversable = world[usable & classification.traversable_mask]
-        seen = world[usable & ~classification.traversable_mask]
-        stamp = self.cloud.stamp
-        robot = np.array([pose.x, pose.y])
-        obstacles = np.vstack([seen, self._memory.recall(stamp, robot, traversable)])
-        self._memory.remember(stamp, seen)
-        traversable = with_blind_zone(traversable, robot, config.blind_zone, obstacles=obstacles)
-        began = time.perf_counter()
-        cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
-        self._perception = _Perception(
-            self.cloud.stamp,
-            pose,
-            classification.time_s,
-            time.perf_counter() - began,
-            traversable,
-            obstacles,
-            cloud_map,
-        )
-        return self._perception
-
     def _run_planner(
-        self, pose: Pose2D, goal: tuple[float, float], index: int, perception: _Perception
+        self, pose: Pose2D, goal: tuple[float, float], index: int, perception: Perception
     ) -> PlanRecord:
         config = self.config
         traversable, obstacles = perception.traversable, perception.obstacles
@@ -378,11 +333,11 @@ class Navigator(WaypointMission):
             case = "reached" if result.goal_reached else "not_reached"
             path = result.path
             if case == "not_reached" and self._progress.attempts >= config.escape_after:
-                path = _escape_path(result.tree, goal, config.escape_distance_m, path)
+                path = escape_path(result.tree, goal, config.escape_distance_m, path)
             if case == "not_reached":
-                path = _trim(path, config.trim_unreached_m)
+                path = trim(path, config.trim_unreached_m)
                 if config.mode == "stop_and_plan":
-                    path = _truncate(path, config.max_unreached_path_m)
+                    path = truncate(path, config.max_unreached_path_m)
             if len(path) >= 2:
                 path = smooth_path(path, cloud_map, config.smoothing)
                 path = decimate(path, config.path_spacing_m, cloud_map)
@@ -404,18 +359,6 @@ class Navigator(WaypointMission):
             obstacles=obstacles if keep else None,
         )
 
-    def _to_world(self, cloud, pose: Pose2D) -> np.ndarray:
-        """Sensor-frame points to the world with the estimated pose: T = [R(yaw) | (x, y, h)]."""
-        xyz = np.column_stack([cloud.points["x"], cloud.points["y"], cloud.points["z"]])
-        cos, sin = math.cos(pose.yaw), math.sin(pose.yaw)
-        mount_x = pose.x + cos * self._mount[0] - sin * self._mount[1]
-        mount_y = pose.y + sin * self._mount[0] + cos * self._mount[1]
-        world = np.empty_like(xyz, dtype=np.float64)
-        world[:, 0] = mount_x + cos * xyz[:, 0] - sin * xyz[:, 1]
-        world[:, 1] = mount_y + sin * xyz[:, 0] + cos * xyz[:, 1]
-        world[:, 2] = xyz[:, 2] + self.config.lidar_height_m
-        return world
-
     def summary(self) -> dict:
         """Navigator figures for metrics.json."""
         plan_times = [plan.plan_time_s for plan in self.plans]
@@ -424,6 +367,7 @@ class Navigator(WaypointMission):
             "plans": len(self.plans),
             "cases": dict(self.cases),
             "waypoints_skipped": self.skipped,
+            "skips": list(self.skips),
             "waypoints_reached": int(self.tracker.target_index) - self.skipped,
             "plan_time_mean_s": float(np.mean(plan_times)) if plan_times else None,
             "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
@@ -435,45 +379,6 @@ class Navigator(WaypointMission):
             "mode": self.config.mode,
             "classifier": self.config.classifier,
         }
-
-
-def _escape_path(tree, goal, distance: float, fallback: np.ndarray) -> np.ndarray:
-    """Root-to-node path of the start tree's node nearest `goal` among those at least
-    `distance` from the root; `fallback` when the tree has no such node."""
-    nodes, parents = tree.nodes, tree.parents
-    rooted = np.zeros(len(nodes), dtype=bool)  # nodes of the tree grown from node 0
-    rooted[0] = True
-    for index in range(1, len(nodes)):  # parents precede children in both trees
-        rooted[index] = parents[index] >= 0 and rooted[parents[index]]
-    away = rooted & (np.hypot(*(nodes - nodes[0]).T) >= distance)
-    if not away.any():
-        return fallback
-    candidates = np.flatnonzero(away)
-    index = int(candidates[np.argmin(np.hypot(*(nodes[candidates] - np.asarray(goal)).T))])
-    chain = []
-    while index >= 0:
-        chain.append(index)
-        index = int(parents[index])
-    return nodes[chain[::-1]]
-
-
-def _truncate(path: np.ndarray, length: float) -> np.ndarray:
-    """The path's first `length` metres (its vertices up to there, the start always kept)."""
-    if len(path) <= 2:
-        return path
-    keep = arc_lengths(path) <= length
-    keep[:2] = True
-    return path[keep]
-
-
-def _trim(path: np.ndarray, length: float) -> np.ndarray:
-    """The path less its last `length` metres (at least the start and one more point kept)."""
-    if len(path) <= 2 or length <= 0:
-        return path
-    along = arc_lengths(path)
-    keep = along[-1] - along >= length
-    keep[:2] = True
-    return path[keep]
 
 
 def run_navigation(scenario, out_dir, record: bool = True, keep_clouds: int = 0):

@@ -205,7 +205,7 @@ class Lidar:
         quantiles = special.ndtri((np.arange(65536) + 0.5) / 65536) * config.range_noise_m
         self._noise_table = quantiles.astype(np.float32)
         self._rays = np.empty((columns * beams, 6), dtype=np.float32)
-        self._scratch = np.empty(columns * beams, dtype=POINT_DTYPE)  # measure_points output
+        self._no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, dtype=np.uint32))
         self._no_draws = np.empty(0, dtype=np.uint16)
         self._velocity = np.zeros(6)
         geoms = raycaster.geom_of_geometry
@@ -234,9 +234,11 @@ class Lidar:
         self._fill_rays(sweep)
         if config.backend == "mujoco":
             distance, geometry, normal = self._cast_exact(data)
-        else:
-            distance, geometry, normal = self.raycaster.cast_rays_raw(self._rays)
-        points = self._measure(distance, geometry, normal, draws)
+            planes = self._no_planes  # MuJoCo's hits include them
+        else:  # the planes are met in the measuring pass
+            distance, geometry, normal = self.raycaster.cast_rays_raw(self._rays, planes=False)
+            planes = self.raycaster.planes
+        points = self._measure(distance, geometry, normal, draws, planes)
         return PointCloud(
             stamp=float(data.time),
             points=points,
@@ -300,16 +302,15 @@ class Lidar:
         geometry: np.ndarray,
         normal: np.ndarray,
         draws: np.ndarray | None,
+        planes: tuple[np.ndarray, np.ndarray],
     ) -> np.ndarray:
-        """Points of the sweep from the raw hits of its rays (see kernels.measure_points).
-
-        The kernel writes into a reused buffer; the valid rows leave it as one byte copy
-        (numpy copies a packed structured array field by field, ~30x slower).
-        """
+        """Points of the sweep from the raw hits of its rays (see kernels.measure_points): the
+        first rows of a fresh buffer, written once by the kernel (no copy)."""
         config = self.config
         fixed = self._ray_fields
+        points = np.empty(self._rays.shape[0], dtype=POINT_DTYPE)
         count = kernels.measure_points(
-            self._scratch,
+            points,
             distance,
             geometry,
             normal,
@@ -330,9 +331,9 @@ class Lidar:
             self.reflectivity,
             self._min_slope_cosine,
             *self._terrain,
+            *planes,
         )
-        size = count * POINT_DTYPE.itemsize
-        return self._scratch.view(np.uint8)[:size].copy().view(POINT_DTYPE)
+        return points[:count]
 
 
 def _terrain_slope_table(

@@ -1,0 +1,120 @@
+"""One LiDAR sweep made ready for the planner: the perception step of the thesis' Fig 8.6.
+
+Classify the sweep (traversable / obstacle), move it to the world frame with the *estimated*
+pose (GNSS position, estimated heading, the LiDAR's height), keep what lies within the crop
+radius, drop the obstacle points overhead (`overhead`: a crown the robot passes under), add
+the obstacles recalled in the LiDAR's blind zone (`BlindMemory`) and the blind-zone rings,
+and build the planner's validity map. Done once per sweep and pose.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from husky_sim.navigation.mission_config import NavigatorConfig
+from husky_sim.planning.blind_zone import BlindMemory, with_blind_zone
+from husky_sim.planning.cloud_map import CloudMap
+from husky_sim.planning.rrt import build_cloud_map
+from husky_sim.types import Pose2D
+
+
+@dataclass(frozen=True)
+class Perception:
+    """One classified sweep in the world frame around an estimated pose, with its map."""
+
+    stamp: float
+    pose: Pose2D
+    classify_time_s: float
+    map_time_s: float  # building the validity map: part of the plan time
+    traversable: np.ndarray  # (N, 3) world frame, blind-zone rings included
+    obstacles: np.ndarray  # (M, 3) world frame, recalled points included
+    cloud_map: CloudMap
+
+
+class SweepPerception:
+    """Turns sweeps into `Perception`s with one classifier and one blind-zone memory."""
+
+    def __init__(self, config: NavigatorConfig, classifier, mount_xy: np.ndarray) -> None:
+        self.config = config
+        self.classifier = classifier
+        self._mount = np.asarray(mount_xy, dtype=float)[:2]  # LiDAR site in the base frame
+        self._memory = BlindMemory(config.blind_memory_s, config.blind_zone)
+        self._latest: Perception | None = None
+
+    def perceive(self, cloud, pose: Pose2D) -> Perception:
+        """The sweep `cloud` seen from the estimated `pose` (cached for the same pair)."""
+        latest = self._latest
+        if latest is not None and latest.stamp == cloud.stamp and latest.pose == pose:
+            return latest
+        config = self.config
+        classification = self.classifier.classify(cloud)
+        world = self.to_world(cloud, pose)
+        near = np.hypot(world[:, 0] - pose.x, world[:, 1] - pose.y) <= config.crop_radius_m
+        usable = near & classification.valid
+        traversable = world[usable & classification.traversable_mask]
+        seen = world[usable & ~classification.traversable_mask]
+        if config.max_obstacle_height_m > 0:
+            seen = seen[~overhead(seen, traversable, config.max_obstacle_height_m)]
+        robot = np.array([pose.x, pose.y])
+        obstacles = np.vstack([seen, self._memory.recall(cloud.stamp, robot, traversable)])
+        self._memory.remember(cloud.stamp, seen)
+        traversable = with_blind_zone(traversable, robot, config.blind_zone, obstacles=obstacles)
+        began = time.perf_counter()
+        cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
+        self._latest = Perception(
+            cloud.stamp,
+            pose,
+            classification.time_s,
+            time.perf_counter() - began,
+            traversable,
+            obstacles,
+            cloud_map,
+        )
+        return self._latest
+
+    def to_world(self, cloud, pose: Pose2D) -> np.ndarray:
+        """Sensor-frame points to the world with the estimated pose: T = [R(yaw) | (x, y, h)]."""
+        xyz = np.column_stack([cloud.points["x"], cloud.points["y"], cloud.points["z"]])
+        cos, sin = math.cos(pose.yaw), math.sin(pose.yaw)
+        mount_x = pose.x + cos * self._mount[0] - sin * self._mount[1]
+        mount_y = pose.y + sin * self._mount[0] + cos * self._mount[1]
+        world = np.empty_like(xyz, dtype=np.float64)
+        world[:, 0] = mount_x + cos * xyz[:, 0] - sin * xyz[:, 1]
+        world[:, 1] = mount_y + sin * xyz[:, 0] + cos * xyz[:, 1]
+        world[:, 2] = xyz[:, 2] + self.config.lidar_height_m
+        return world
+
+
+def overhead(
+    obstacles: np.ndarray, ground: np.ndarray, height: float, cell: float = 1.0
+) -> np.ndarray:
+    """Mask (N,) of the obstacle points (N, 3) more than `height` above the lowest ground
+    point (M, 3) of their `cell`-sized square; False in cells with no ground point."""
+    if len(obstacles) == 0 or len(ground) == 0:
+        return np.zeros(len(obstacles), dtype=bool)
+    return _overhead(obstacles, ground, float(height), 1.0 / cell)
+
+
+@numba.njit(cache=True, nogil=True)
+def _overhead(obstacles, ground, height, inverse):
+    low_x, low_y, high_x, high_y = np.inf, np.inf, -np.inf, -np.inf
+    for points in (obstacles, ground):
+        for i in range(points.shape[0]):
+            low_x, high_x = min(low_x, points[i, 0]), max(high_x, points[i, 0])
+            low_y, high_y = min(low_y, points[i, 1]), max(high_y, points[i, 1])
+    rows, columns = int((high_x - low_x) * inverse) + 1, int((high_y - low_y) * inverse) + 1
+    floor = np.full((rows, columns), np.inf)
+    for i in range(ground.shape[0]):
+        row, column = int((ground[i, 0] - low_x) * inverse), int((ground[i, 1] - low_y) * inverse)
+        floor[row, column] = min(floor[row, column], ground[i, 2])
+    above = np.zeros(obstacles.shape[0], dtype=np.bool_)
+    for i in range(obstacles.shape[0]):
+        row = int((obstacles[i, 0] - low_x) * inverse)
+        column = int((obstacles[i, 1] - low_y) * inverse)
+        above[i] = obstacles[i, 2] - floor[row, column] > height
+    return above
