@@ -70,27 +70,27 @@ def _plane_distance(rays: np.ndarray, i: int, planes: np.ndarray, p: int, neares
 @numba.njit(cache=True, nogil=True)
 def fill_rays(
     rays: np.ndarray,
+    ring: np.ndarray,
+    column: np.ndarray,
     origins: np.ndarray,
     horizontal: np.ndarray,
     up: np.ndarray,
     cos_altitude: np.ndarray,
     sin_altitude: np.ndarray,
 ) -> None:
-    """Ring-major rays (beams * columns, 6): ray (b, j) from origins[j] (or origins[0] when
-    one) along cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0])."""
-    columns = horizontal.shape[0]
+    """Ray k (of ring b = ring[k], column j = column[k]) from origins[j] (or origins[0] when
+    one) along cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0]), into rays (K, 6)."""
     moving_origin = origins.shape[0] > 1
     moving_up = up.shape[0] > 1
-    for b in range(cos_altitude.shape[0]):
+    for k in range(rays.shape[0]):
+        b, j = ring[k], column[k]
         c, s = cos_altitude[b], sin_altitude[b]
-        for j in range(columns):
-            i = b * columns + j
-            o = j if moving_origin else 0
-            u = j if moving_up else 0
-            rays[i, 0], rays[i, 1], rays[i, 2] = origins[o, 0], origins[o, 1], origins[o, 2]
-            rays[i, 3] = c * horizontal[j, 0] + s * up[u, 0]
-            rays[i, 4] = c * horizontal[j, 1] + s * up[u, 1]
-            rays[i, 5] = c * horizontal[j, 2] + s * up[u, 2]
+        o = j if moving_origin else 0
+        u = j if moving_up else 0
+        rays[k, 0], rays[k, 1], rays[k, 2] = origins[o, 0], origins[o, 1], origins[o, 2]
+        rays[k, 3] = c * horizontal[j, 0] + s * up[u, 0]
+        rays[k, 4] = c * horizontal[j, 1] + s * up[u, 1]
+        rays[k, 5] = c * horizontal[j, 2] + s * up[u, 2]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -105,7 +105,7 @@ def measure_points(
     resolution: np.float32,
     min_range: np.float32,
     max_range: np.float32,
-    occluded: np.ndarray,
+    ray_id: np.ndarray,
     local: np.ndarray,
     ring: np.ndarray,
     column: np.ndarray,
@@ -125,17 +125,16 @@ def measure_points(
 
     Each ray's hit (distance, geometry, normal) is first met with the `planes` as `hit_planes`
     would (the same arithmetic, in the same pass; pass none when the hits include them).
-    Range: distance + noise[draws] (when draws is not empty), quantised to `resolution` (0:
-    none, half to even), kept inside [min_range, max_range] and where the robot does not block
-    the ray. Intensity is the class reflectivity times |cos(incidence)|; a point is traversable
-    when its geom is and the normal, turned toward the sensor, is within the slope limit.
+    Rays are the cast ones (K); ray_id (K,) is each one's index in the full sweep, which picks
+    its draw. Range: distance + noise[draws[ray_id]] (when draws is not empty), quantised to
+    `resolution` (0: none, half to even), kept inside [min_range, max_range]. Intensity is the
+    class reflectivity times |cos(incidence)|; a point is traversable when its geom is and the
+    normal, turned toward the sensor, is within the slope limit.
     """
     count = 0
     noisy = draws.shape[0] > 0
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
     for i in range(distance.shape[0]):
-        if occluded[i]:
-            continue
         d = distance[i]
         g = geometry[i]
         n0, n1, n2 = normal[i, 0], normal[i, 1], normal[i, 2]
@@ -150,8 +149,8 @@ def measure_points(
                     np.float32(planes[p, 11]),
                 )
         raw = d
-        if noisy:
-            d = d + noise[draws[i]]
+        if noisy:  # the draw of the ray's place in the full sweep
+            d = d + noise[draws[ray_id[i]]]
         if resolution > 0:
             d = np.float32(np.rint(d * inverse)) * resolution
         if not (d >= min_range and d <= max_range):  # also drops misses (inf, nan)

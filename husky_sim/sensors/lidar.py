@@ -160,8 +160,9 @@ class Lidar:
     """Ray-cast OS1 at the `lidar` site; `sample(data)` returns the sweep ending at data.time.
 
     Rays are laid out ring-major (index = ring * columns + column): the directions of a sweep
-    come out of two outer products, without per-ray 3x3 products. Range noise is drawn for
-    every ray, hit or not, so both backends put the same noise on the same ray.
+    come out of two outer products, without per-ray 3x3 products. The rays the robot's own body
+    blocks (`self_occluded`, fixed by the mount) are never cast. Range noise is drawn for every
+    ray, hit or not, so both backends put the same noise on the same ray.
     """
 
     def __init__(
@@ -204,7 +205,6 @@ class Lidar:
         # range resolution.
         quantiles = special.ndtri((np.arange(65536) + 0.5) / 65536) * config.range_noise_m
         self._noise_table = quantiles.astype(np.float32)
-        self._rays = np.empty((columns * beams, 6), dtype=np.float32)
         self._no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, dtype=np.uint32))
         self._no_draws = np.empty(0, dtype=np.uint16)
         self._velocity = np.zeros(6)
@@ -215,12 +215,18 @@ class Lidar:
         self.self_occluded = _self_occluded_rays(
             model, semantics, self.site_id, self.local_directions
         )
-        ray = np.arange(columns * beams)
-        self._ray_fields = {  # per ray, fixed by the beam layout
+        self._ray_count = columns * beams
+        ray = np.flatnonzero(~self.self_occluded)  # the rays cast, ring-major
+        self._cast = ray
+        self._rays = np.empty((len(ray), 6), dtype=np.float32)
+        self._ray_fields = {  # per cast ray, fixed by the beam layout
             "ring": (ray // columns).astype(np.uint16),
             "column": (ray % columns).astype(np.uint16),
             "t": self.column_offsets_s[ray % columns],
+            "local": np.ascontiguousarray(self.local_directions[:, ray]),
         }
+        # mj_multiRay shares an origin per column: the cast rays column by column.
+        self._by_column = np.lexsort((ray // columns, ray % columns))
 
     def sample(self, data: mujoco.MjData) -> PointCloud:
         """Cast one sweep at data.time (kinematics of `data` must be current)."""
@@ -230,7 +236,7 @@ class Lidar:
         sweep = self._sweep_axes(data, position, rotation)
         draws = None
         if config.range_noise_m > 0.0:
-            draws = np.frombuffer(self.rng.bytes(2 * self._rays.shape[0]), dtype=np.uint16)
+            draws = np.frombuffer(self.rng.bytes(2 * self._ray_count), dtype=np.uint16)
         self._fill_rays(sweep)
         if config.backend == "mujoco":
             distance, geometry, normal = self._cast_exact(data)
@@ -276,18 +282,25 @@ class Lidar:
         )
 
     def _fill_rays(self, sweep: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
-        """Write origin and world direction of every ray into self._rays."""
+        """Write origin and world direction of every cast ray into self._rays."""
         origins, horizontal, up = sweep
+        fields = self._ray_fields
         kernels.fill_rays(
-            self._rays, origins, horizontal, up, self._cos_altitude, self._sin_altitude
+            self._rays,
+            fields["ring"],
+            fields["column"],
+            origins,
+            horizontal,
+            up,
+            self._cos_altitude,
+            self._sin_altitude,
         )
 
     def _cast_exact(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """mj_multiRay on column-major rays (one origin per column), back in ring-major order."""
-        beams, columns = self.config.beams, self.config.columns
-        by_column = self._rays.reshape(beams, columns, 6).transpose(1, 0, 2).reshape(-1, 6)
+        order = self._by_column
+        by_column = self._rays[order]
         hits = self.raycaster.cast_exact(data, by_column[:, :3], by_column[:, 3:])
-        order = np.arange(beams * columns).reshape(beams, columns).T.ravel()
         distance = np.empty_like(hits.distance)
         distance[order] = hits.distance
         geometry = np.empty(hits.geom_id.shape, dtype=np.uint32)
@@ -308,7 +321,7 @@ class Lidar:
         first rows of a fresh buffer, written once by the kernel (no copy)."""
         config = self.config
         fixed = self._ray_fields
-        points = np.empty(self._rays.shape[0], dtype=POINT_DTYPE)
+        points = np.empty(len(self._cast), dtype=POINT_DTYPE)
         count = kernels.measure_points(
             points,
             distance,
@@ -320,8 +333,8 @@ class Lidar:
             np.float32(config.range_resolution_m),
             np.float32(config.min_range_m),
             np.float32(config.max_range_m),
-            self.self_occluded,
-            self.local_directions,
+            self._cast,
+            fixed["local"],
             fixed["ring"],
             fixed["column"],
             fixed["t"],
