@@ -36,6 +36,7 @@ from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.navigation.perception import Perception, SweepPerception
 from husky_sim.planning.rrt import RrtResult, plan_rrt_on_map
 from husky_sim.planning.smoothing import decimate, smooth_path
+from husky_sim.recording.plan_log import log_plan
 from husky_sim.types import Pose2D, Twist
 
 _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
@@ -243,7 +244,7 @@ class Navigator(WaypointMission):
         if record.case == "reached":
             progress.attempts = 0  # a whole path to the goal is progress
         self.plans.append(record)
-        self._log_plan(record)
+        log_plan(self.recorder, record)
         self.cases[record.case] += 1
         self._next_replan = self.sim.time + self.config.replan_period_s
         stalled_s = self.sim.time - progress.stall_since
@@ -277,38 +278,6 @@ class Navigator(WaypointMission):
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
         else:
             self._set_state(State.FOLLOW, f"waypoint {index + 1} ({record.case})")
-
-    def _log_plan(self, record: PlanRecord) -> None:
-        """The plan in the recording: tree, smoothed path and goal (classified cloud: 1 in 8)."""
-        recorder = self.recorder
-        if not recorder.enabled:
-            return
-        import rerun as rr
-
-        if record.result is not None and len(record.result.tree.nodes) > 1:
-            edges = record.result.tree.edges()
-            lifted = np.concatenate([edges, np.full(edges.shape[:2] + (1,), 0.1)], axis=2)
-            recorder.log(
-                "world/plan/rrt/tree", rr.LineStrips3D(lifted, colors=[[150, 150, 255]], radii=0.01)
-            )
-        path = np.column_stack([record.path, np.full(len(record.path), 0.15)])
-        recorder.log(
-            "world/plan/rrt/path", rr.LineStrips3D([path], colors=[[255, 0, 200]], radii=0.04)
-        )
-        recorder.log(
-            "world/plan/goal", rr.Points3D([[*record.goal, 0.3]], radii=0.25, colors=[[255, 0, 0]])
-        )
-        if record.traversable is not None:
-            points = np.vstack([record.traversable[::4], record.obstacles[::4]])
-            colors = np.vstack(
-                [
-                    np.tile([60, 200, 60], (len(record.traversable[::4]), 1)),
-                    np.tile([220, 50, 50], (len(record.obstacles[::4]), 1)),
-                ]
-            )
-            recorder.log(
-                "world/plan/cloud", rr.Points3D(points, colors=colors.astype(np.uint8), radii=0.03)
-            )
 
     def _skip(self, index: int, why: str) -> None:
         self.tracker.target_index += 1
