@@ -257,7 +257,9 @@ class Navigator(WaypointMission):
         why = f"not {STALL_M:g} m closer in {stalled_s:.0f} s" if stalled else ""
         if record.case == "unreachable":
             why = "goal inside an obstacle"
-        elif progress.attempts > self.config.max_attempts or len(record.path) < 2:
+        elif len(record.path) < 2:
+            why = "no tree node nearer the goal than the robot"
+        elif progress.attempts > self.config.max_attempts:
             why = f"no progress after {progress.attempts} plans"
         if why:
             self._skip(index, why)
