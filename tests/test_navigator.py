@@ -156,7 +156,8 @@ def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path)
     assert metrics["waypoints_skipped"] == 1 and metrics["waypoints_reached"] == 1
     skips = [(t, note) for t, note in navigator.state_log if "skipped waypoint 1" in note]
     assert len(skips) == 1 and "not 1 m closer in" in skips[0][1]
-    assert 20.0 < skips[0][0] < 60.0  # after the 20 s timeout, not long after
+    stalled_s = float(skips[0][1].split(" closer in ")[1].split(" s")[0])
+    assert 20.0 <= stalled_s < 25.0  # the first plan after the 20 s timeout
     assert metrics["skips"] == [
         {"waypoint": 1, "t": round(skips[0][0], 2), "why": skips[0][1].split(": ", 1)[1]}
     ]

@@ -80,6 +80,32 @@ def test_a_sensor_on_demand_samples_only_the_wanted_times():
         sim.set_demand("camera", None)
 
 
+def test_lidar_sweeps_on_demand_are_bit_for_bit_those_of_the_full_rate():
+    """The skipped sweeps draw their noise, so what is skipped changes no sweep cast."""
+    from dataclasses import replace
+
+    from husky_sim.sensors.suite import SensorsConfig, attach_sensors
+
+    base = SensorsConfig()
+    config = replace(base, lidar=replace(base.lidar, columns=512))
+    sweeps = []
+    for wanted in (None, lambda t: round(t * 10) % 4 == 0, lambda t: round(t * 10) % 3 == 0):
+        sim = Simulation(build_world(WorldConfig()))
+        attach_sensors(sim, config, seed=3)
+        sim.set_demand("lidar", wanted)
+        clouds = {}
+        for _ in range(13):
+            for name, cloud in sim.step(Twist(0.5, 0.2)):
+                if name == "lidar":
+                    clouds[round(cloud.stamp * 10)] = cloud.points.tobytes()
+        sweeps.append(clouds)
+    full, every_fourth, every_third = sweeps
+    assert sorted(every_fourth) == [4, 8, 12] and sorted(every_third) == [3, 6, 9, 12]
+    for some in (every_fourth, every_third):
+        assert all(some[tick] == full[tick] for tick in some)
+    assert full[4] != full[8]  # not one noise draw for all
+
+
 def test_same_commands_give_identical_states():
     world = build_world(WorldConfig())
     runs = []

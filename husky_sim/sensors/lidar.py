@@ -122,7 +122,8 @@ class LidarConfig:
 class PointCloud:
     """One sweep (like sensor_msgs/PointCloud2 from the Ouster driver), valid returns only.
 
-    points: structured array of POINT_DTYPE. sensor_position (3,) m and sensor_rotation (3, 3)
+    points: structured array of POINT_DTYPE, in firing order (column by column, each column
+    ring 0 first). sensor_position (3,) m and sensor_rotation (3, 3)
     (world-from-sensor) are the pose of the `lidar` site at `stamp` (s, end of the sweep).
     """
 
@@ -159,10 +160,12 @@ def to_world(cloud: PointCloud) -> np.ndarray:
 class Lidar:
     """Ray-cast OS1 at the `lidar` site; `sample(data)` returns the sweep ending at data.time.
 
-    Rays are laid out ring-major (index = ring * columns + column): the directions of a sweep
-    come out of two outer products, without per-ray 3x3 products. The rays the robot's own body
-    blocks (`self_occluded`, fixed by the mount) are never cast. Range noise is drawn for every
-    ray, hit or not, so both backends put the same noise on the same ray.
+    Ray ids are ring-major (id = ring * columns + column): the directions of a sweep come out
+    of two outer products, without per-ray 3x3 products. The rays are cast, and the points
+    listed, column by column (the firing order, so `t` never decreases along the cloud); the
+    rays the robot's own body blocks (`self_occluded`, fixed by the mount) are never cast.
+    Range noise is drawn for every ray id, hit or not, so both backends put the same noise on
+    the same ray.
     """
 
     def __init__(
@@ -216,7 +219,10 @@ class Lidar:
             model, semantics, self.site_id, self.local_directions
         )
         self._ray_count = columns * beams
-        ray = np.flatnonzero(~self.self_occluded)  # the rays cast, ring-major
+        # The rays cast: not blocked by the robot, column by column (firing order; Embree is
+        # 5 % faster on it than ring by ring). Ray ids stay ring-major.
+        ray = np.flatnonzero(~self.self_occluded)
+        ray = ray[np.lexsort((ray // columns, ray % columns))]
         self._cast = ray
         self._rays = np.empty((len(ray), 6), dtype=np.float32)
         self._ray_fields = {  # per cast ray, fixed by the beam layout
@@ -254,6 +260,11 @@ class Lidar:
             columns=config.columns,
             sweep_period_s=self.period_s,
         )
+
+    def skip(self, data: mujoco.MjData) -> None:
+        """A sweep not cast (Simulation.set_demand): draw its noise, as sample would."""
+        if self.config.range_noise_m > 0.0:
+            self.rng.bytes(2 * self._ray_count)
 
     def _sweep_axes(
         self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray

@@ -66,7 +66,9 @@ def steps_per_period(period: float, timestep: float, field_name: str) -> int:
 
 
 class Sensor(Protocol):
-    """What the loop needs of a sensor: a sample method reading the current MjData."""
+    """What the loop needs of a sensor: a sample method reading the current MjData. A sensor
+    sampled on demand (`Simulation.set_demand`) may also have `skip(data)`, called at the
+    times it is not sampled, to draw that sample's noise and so keep its stream in step."""
 
     def sample(self, data: mujoco.MjData) -> Any: ...
 
@@ -199,8 +201,9 @@ class Simulation:
         """Sample sensor `name` only at its scheduled times t where wanted(t) (None: always).
 
         For a consumer that reads an expensive sensor rarely (the navigator and its LiDAR):
-        skipped samples cost nothing and draw no noise; the samples taken are the same sweeps
-        at the same times as at full rate, only the noise stream differs.
+        a skipped sample costs only its `skip(data)` (when the sensor has one), which draws its
+        noise, so the samples taken are bit for bit those of the full rate: what is skipped
+        (what a recording also wants, say) changes nothing else.
         """
         for scheduled in self._sensors:
             if scheduled.name == name:
@@ -225,11 +228,12 @@ class Simulation:
             if self.step_count % CONTACT_CHECK_STEPS == 0 or self.step_count == end:
                 self._check_contacts()
             for scheduled in self._sensors:
-                if self.step_count % scheduled.period_steps == 0 and (
-                    scheduled.wanted is None or scheduled.wanted(self.time)
-                ):
-                    sample = scheduled.sensor.sample(self.data)
-                    scheduled.pending.append((self.time + scheduled.latency_s, sample))
+                if self.step_count % scheduled.period_steps == 0:
+                    if scheduled.wanted is None or scheduled.wanted(self.time):
+                        sample = scheduled.sensor.sample(self.data)
+                        scheduled.pending.append((self.time + scheduled.latency_s, sample))
+                    elif hasattr(scheduled.sensor, "skip"):
+                        scheduled.sensor.skip(self.data)
                 while scheduled.pending and scheduled.pending[0][0] <= self.time + 1e-9:
                     delivered.append((scheduled.name, scheduled.pending.popleft()[1]))
         return delivered
