@@ -231,8 +231,6 @@ class Lidar:
             "t": self.column_offsets_s[ray % columns],
             "local": np.ascontiguousarray(self.local_directions[:, ray]),
         }
-        # mj_multiRay shares an origin per column: the cast rays column by column.
-        self._by_column = np.lexsort((ray // columns, ray % columns))
 
     def sample(self, data: mujoco.MjData) -> PointCloud:
         """Cast one sweep at data.time (kinematics of `data` must be current)."""
@@ -308,17 +306,10 @@ class Lidar:
         )
 
     def _cast_exact(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """mj_multiRay on column-major rays (one origin per column), back in ring-major order."""
-        order = self._by_column
-        by_column = self._rays[order]
-        hits = self.raycaster.cast_exact(data, by_column[:, :3], by_column[:, 3:])
-        distance = np.empty_like(hits.distance)
-        distance[order] = hits.distance
-        geometry = np.empty(hits.geom_id.shape, dtype=np.uint32)
-        geometry[order] = self.raycaster.geometry_of_geom[hits.geom_id]
-        normal = np.empty_like(hits.normal)
-        normal[order] = hits.normal
-        return distance, geometry, normal
+        """mj_multiRay on the cast rays (column by column: one call per column's origin)."""
+        hits = self.raycaster.cast_exact(data, self._rays[:, :3], self._rays[:, 3:])
+        geometry = self.raycaster.geometry_of_geom[hits.geom_id]
+        return hits.distance, geometry, hits.normal
 
     def _measure(
         self,
