@@ -188,9 +188,9 @@ def _plot_loop(navigator: Navigator, track: np.ndarray, out_path: Path) -> None:
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
     for obstacle in navigator.sim.world.obstacles:
-        radius = obstacle.footprint_radius if obstacle.type == "tree" else None
-        if radius is not None:
-            axes.add_patch(_circle((obstacle.x, obstacle.y), radius))
+        if obstacle.type == "tree":  # the crown, which the robot passes under, and the trunk
+            axes.add_patch(_circle((obstacle.x, obstacle.y), obstacle.extents[1] / 2, 0.12))
+            axes.add_patch(_circle((obstacle.x, obstacle.y), obstacle.footprint_radius, 0.8))
         else:
             axes.add_patch(_box(obstacle, axes))
     route = navigator.route.waypoints
@@ -210,10 +210,10 @@ def _plot_loop(navigator: Navigator, track: np.ndarray, out_path: Path) -> None:
     figure.savefig(out_path, dpi=110)
 
 
-def _circle(centre, radius):
+def _circle(centre, radius, alpha):
     from matplotlib.patches import Circle
 
-    return Circle(centre, radius, color="darkgreen", alpha=0.6)
+    return Circle(centre, radius, color="darkgreen", alpha=alpha, linewidth=0)
 
 
 def _box(obstacle, axes):
