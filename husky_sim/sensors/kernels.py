@@ -32,39 +32,33 @@ def hit_planes(
     normal), inside its half sizes (0: unbounded). rays float32 (N, 6) origin, direction.
     """
     for p in range(planes.shape[0]):
+        cx, cy, cz = planes[p, 0], planes[p, 1], planes[p, 2]
+        nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
+        half_x, half_y = planes[p, 12], planes[p, 13]
         for i in range(rays.shape[0]):
-            t = _plane_distance(rays, i, planes, p, t_hit[i])
-            if t >= 0.0:
-                t_hit[i] = t
-                geometry[i] = plane_geometry[p]
-                normals[i, 0], normals[i, 1], normals[i, 2] = (
-                    planes[p, 9],
-                    planes[p, 10],
-                    planes[p, 11],
-                )
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _plane_distance(rays: np.ndarray, i: int, planes: np.ndarray, p: int, nearest) -> float:
-    """Distance along ray i to plane p when it meets the plane's front, inside its half sizes,
-    before `nearest`; else -1."""
-    nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
-    facing = rays[i, 3] * nx + rays[i, 4] * ny + rays[i, 5] * nz
-    if facing > -1e-12:
-        return -1.0
-    ox, oy, oz = rays[i, 0] - planes[p, 0], rays[i, 1] - planes[p, 1], rays[i, 2] - planes[p, 2]
-    t = -(ox * nx + oy * ny + oz * nz) / facing
-    if t < 0.0 or t >= nearest:
-        return -1.0
-    hx = ox + t * rays[i, 3]
-    hy = oy + t * rays[i, 4]
-    hz = oz + t * rays[i, 5]
-    half_x, half_y = planes[p, 12], planes[p, 13]
-    if half_x > 0.0 and abs(hx * planes[p, 3] + hy * planes[p, 4] + hz * planes[p, 5]) > half_x:
-        return -1.0
-    if half_y > 0.0 and abs(hx * planes[p, 6] + hy * planes[p, 7] + hz * planes[p, 8]) > half_y:
-        return -1.0
-    return t
+            facing = rays[i, 3] * nx + rays[i, 4] * ny + rays[i, 5] * nz
+            if facing > -1e-12:
+                continue
+            ox, oy, oz = rays[i, 0] - cx, rays[i, 1] - cy, rays[i, 2] - cz
+            t = -(ox * nx + oy * ny + oz * nz) / facing
+            if t < 0.0 or t >= t_hit[i]:
+                continue
+            hx = ox + t * rays[i, 3]
+            hy = oy + t * rays[i, 4]
+            hz = oz + t * rays[i, 5]
+            if (
+                half_x > 0.0
+                and abs(hx * planes[p, 3] + hy * planes[p, 4] + hz * planes[p, 5]) > half_x
+            ):
+                continue
+            if (
+                half_y > 0.0
+                and abs(hx * planes[p, 6] + hy * planes[p, 7] + hz * planes[p, 8]) > half_y
+            ):
+                continue
+            t_hit[i] = t
+            geometry[i] = plane_geometry[p]
+            normals[i, 0], normals[i, 1], normals[i, 2] = nx, ny, nz
 
 
 @numba.njit(cache=True, nogil=True)
@@ -118,13 +112,9 @@ def measure_points(
     terrain_geometry: np.uint32,
     terrain_flat: np.ndarray,
     terrain_grid: np.ndarray,
-    planes: np.ndarray,
-    plane_geometry: np.ndarray,
 ) -> int:
     """Write the valid returns of a sweep into `out` (POINT_DTYPE, >= N rows); return the count.
 
-    Each ray's hit (distance, geometry, normal) is first met with the `planes` as `hit_planes`
-    would (the same arithmetic, in the same pass; pass none when the hits include them).
     Rays are the cast ones (K); ray_id (K,) is each one's index in the full sweep, which picks
     its draw. Range: distance + noise[draws[ray_id]] (when draws is not empty), quantised to
     `resolution` (0: none, half to even), kept inside [min_range, max_range]. Intensity is the
@@ -136,27 +126,15 @@ def measure_points(
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
     for i in range(distance.shape[0]):
         d = distance[i]
-        g = geometry[i]
-        n0, n1, n2 = normal[i, 0], normal[i, 1], normal[i, 2]
-        for p in range(planes.shape[0]):
-            t = _plane_distance(rays, i, planes, p, d)
-            if t >= 0.0:
-                d = np.float32(t)
-                g = plane_geometry[p]
-                n0, n1, n2 = (
-                    np.float32(planes[p, 9]),
-                    np.float32(planes[p, 10]),
-                    np.float32(planes[p, 11]),
-                )
-        raw = d
         if noisy:  # the draw of the ray's place in the full sweep
             d = d + noise[draws[ray_id[i]]]
         if resolution > 0:
             d = np.float32(np.rint(d * inverse)) * resolution
         if not (d >= min_range and d <= max_range):  # also drops misses (inf, nan)
             continue
-        along = n0 * rays[i, 3] + n1 * rays[i, 4] + n2 * rays[i, 5]
-        upward = n2 if along <= 0 else -n2
+        g = geometry[i]
+        along = normal[i, 0] * rays[i, 3] + normal[i, 1] * rays[i, 4] + normal[i, 2] * rays[i, 5]
+        upward = normal[i, 2] if along <= 0 else -normal[i, 2]
         label = class_of[g]
         point = out[count]
         point.x = d * local[0, i]
@@ -169,8 +147,8 @@ def measure_points(
         point.intensity = reflectivity[label] * abs(along)
         point.label = label
         if g == terrain_geometry and upward > 0.17:  # the top surface (sides: within 80 deg)
-            column_f = (rays[i, 0] + raw * rays[i, 3] - terrain_grid[0]) * terrain_grid[2]
-            row_f = (rays[i, 1] + raw * rays[i, 4] - terrain_grid[1]) * terrain_grid[3]
+            column_f = (rays[i, 0] + distance[i] * rays[i, 3] - terrain_grid[0]) * terrain_grid[2]
+            row_f = (rays[i, 1] + distance[i] * rays[i, 4] - terrain_grid[1]) * terrain_grid[3]
             node_row = min(max(int(np.rint(row_f)), 0), terrain_flat.shape[0] - 1)
             node_column = min(max(int(np.rint(column_f)), 0), terrain_flat.shape[1] - 1)
             flat = terrain_flat[node_row, node_column] != 0

@@ -208,7 +208,6 @@ class Lidar:
         # range resolution.
         quantiles = special.ndtri((np.arange(65536) + 0.5) / 65536) * config.range_noise_m
         self._noise_table = quantiles.astype(np.float32)
-        self._no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, dtype=np.uint32))
         self._no_draws = np.empty(0, dtype=np.uint16)
         self._velocity = np.zeros(6)
         geoms = raycaster.geom_of_geometry
@@ -244,11 +243,9 @@ class Lidar:
         self._fill_rays(sweep)
         if config.backend == "mujoco":
             distance, geometry, normal = self._cast_exact(data)
-            planes = self._no_planes  # MuJoCo's hits include them
-        else:  # the planes are met in the measuring pass
-            distance, geometry, normal = self.raycaster.cast_rays_raw(self._rays, planes=False)
-            planes = self.raycaster.planes
-        points = self._measure(distance, geometry, normal, draws, planes)
+        else:
+            distance, geometry, normal = self.raycaster.cast_rays_raw(self._rays)
+        points = self._measure(distance, geometry, normal, draws)
         return PointCloud(
             stamp=float(data.time),
             points=points,
@@ -317,7 +314,6 @@ class Lidar:
         geometry: np.ndarray,
         normal: np.ndarray,
         draws: np.ndarray | None,
-        planes: tuple[np.ndarray, np.ndarray],
     ) -> np.ndarray:
         """Points of the sweep from the raw hits of its rays (see kernels.measure_points): the
         first rows of a fresh buffer, written once by the kernel (no copy)."""
@@ -346,7 +342,6 @@ class Lidar:
             self.reflectivity,
             self._min_slope_cosine,
             *self._terrain,
-            *planes,
         )
         return points[:count]
 

@@ -141,7 +141,7 @@ class Raycaster:
         )
 
     def cast_rays_raw(
-        self, rays: np.ndarray, threads: int | None = None, planes: bool = True
+        self, rays: np.ndarray, threads: int | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Raw Embree query: rays float32 (N, 6) = origin, direction (world frame), contiguous.
 
@@ -149,15 +149,13 @@ class Raycaster:
         geometry ids uint32 (N,) (map hits through `geom_of_geometry`) and unit normals float32
         (N, 3). The fast path the LiDAR uses, with rays it builds in place. threads: Embree
         threads for this call (default: the raycaster's); safe to call from several threads.
-        planes=False: Embree's hits alone, the plane geoms left to the caller (`self.planes`,
-        as kernels.measure_points takes them).
         """
         threads = self.threads if threads is None else threads
         result = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=threads)
         distance = result["t_hit"].numpy()
         geometry = result["geometry_ids"].numpy()
         normal = result["primitive_normals"].numpy()
-        if planes and self.planes[0].shape[0]:
+        if self.planes[0].shape[0]:
             kernels.hit_planes(rays, distance, geometry, normal, *self.planes)
         return distance, geometry, normal
 
