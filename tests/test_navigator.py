@@ -161,3 +161,30 @@ def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path)
     assert metrics["skips"] == [
         {"waypoint": 1, "t": round(skips[0][0], 2), "why": skips[0][1].split(": ", 1)[1]}
     ]
+
+
+@pytest.mark.slow
+def test_from_inside_a_margin_the_robot_turns_to_its_way_out_before_moving(tmp_path):
+    """A crate 0.7 m ahead, the waypoint behind: it turns on the spot to within 15 deg of the
+    way out (not 60 deg, then an arc that swings the bumper into the crate)."""
+    import numpy as np
+
+    crate = "{type: box, pos: [-4.3, 0], size: [2, 3, 1]}"  # face at x = -5.3, 0.7 m ahead
+    scenario = (
+        write(tmp_path, crate, "[[-12, 0]]")
+        .read_text()
+        .replace("heading: {source: gnss}", "heading: {source: fused}")
+        .replace("start: {x: -6, y: 0, yaw: 0}", "start: {x: -6, y: 0, yaw: 0.3}")
+    )
+    (tmp_path / "margin.yaml").write_text(scenario)
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "margin.yaml"), "--out", str(out), "--no-record"]) == 0
+    track = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    moving = np.flatnonzero(track["v_cmd"] > 0)[0]
+    # When it first drives, it faces the way out (west, yaw pi) within 15 deg plus the turn
+    # of one control period.
+    heading_error = np.angle(np.exp(1j * (track["yaw"][moving] - np.pi)))
+    assert abs(np.degrees(heading_error)) < 15 + 3
+    assert np.all(track["v_cmd"][:moving] == 0) and moving > 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] and metrics["collisions"] == 0
