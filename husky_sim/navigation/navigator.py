@@ -101,7 +101,6 @@ class Navigator(WaypointMission):
         self.local: WaypointTracker | None = None
         self.plans: list[PlanRecord] = []
         self.cases = {"reached": 0, "not_reached": 0, "unreachable": 0}
-        self.skipped = 0
         self.skips: list[dict] = []  # per skipped waypoint: its number, when, and why
         self._progress = _Progress()
         self._resume_at = 0.0
@@ -254,13 +253,16 @@ class Navigator(WaypointMission):
             old, new = (math.hypot(end[0] - goal[0], end[1] - goal[1]) for end in ends)
             if new > old - PROGRESS_M:
                 return  # no better than the path being followed
-        why = f"not {STALL_M:g} m closer in {stalled_s:.0f} s" if stalled else ""
         if record.case == "unreachable":
             why = "goal inside an obstacle"
         elif len(record.path) < 2:
             why = "no tree node nearer the goal than the robot"
         elif progress.attempts > self.config.max_attempts:
             why = f"no progress after {progress.attempts} plans"
+        elif stalled:
+            why = f"not {STALL_M:g} m closer in {stalled_s:.0f} s"
+        else:
+            why = ""
         if why:
             self._skip(index, why)
             return
@@ -273,8 +275,7 @@ class Navigator(WaypointMission):
         self._local_for = index
         self._local_case = record.case
         self._local_from = (pose.x, pose.y)
-        clearance = record.start_clearance
-        self._escaping = clearance < self.config.rrt.robot_radius
+        self._escaping = record.start_clearance < self.config.rrt.robot_radius
         if self.config.mode == "stop_and_plan":
             self._resume_at = self.sim.time + self.config.planning_time_s
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
@@ -283,7 +284,6 @@ class Navigator(WaypointMission):
 
     def _skip(self, index: int, why: str) -> None:
         self.tracker.target_index += 1
-        self.skipped += 1
         self.skips.append({"waypoint": index + 1, "t": round(self.sim.time, 2), "why": why})
         self.local = None
         self._set_state(State.PLAN, f"skipped waypoint {index + 1}: {why}")
@@ -337,9 +337,9 @@ class Navigator(WaypointMission):
         return {
             "plans": len(self.plans),
             "cases": dict(self.cases),
-            "waypoints_skipped": self.skipped,
+            "waypoints_skipped": len(self.skips),
             "skips": list(self.skips),
-            "waypoints_reached": int(self.tracker.target_index) - self.skipped,
+            "waypoints_reached": int(self.tracker.target_index) - len(self.skips),
             "plan_time_mean_s": float(np.mean(plan_times)) if plan_times else None,
             "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
             "classify_time_mean_s": float(np.mean(classify_times)) if classify_times else None,

@@ -104,8 +104,7 @@ def _cap(obstacles: np.ndarray | None, robot: np.ndarray, config: BlindZoneConfi
     """Per sector, the distance to the nearest obstacle point (max_radius without one)."""
     if obstacles is None:
         return np.full(config.sectors, config.max_radius)
-    cloud = check_cloud(obstacles, "obstacles", allow_empty=True)
-    return _reach(_near(cloud, robot, config), config)
+    return blind_zone_reach(obstacles, robot, config)
 
 
 def _ring_points(
