@@ -11,6 +11,7 @@ import pytest
 
 from husky_sim.config import from_mapping
 from husky_sim.errors import InputError
+from husky_sim.sensors.embree import EmbreeScene
 from husky_sim.sensors.lidar import Lidar, LidarConfig, PointCloud, to_world
 from husky_sim.sensors.raycast import Raycaster
 from husky_sim.sim.semantics import CLASS_IDS, GeomSemantics
@@ -218,6 +219,21 @@ def test_deterministic_for_a_seed(room):
     assert not np.array_equal(first.points["range"], other.points["range"])
 
 
+def test_the_cloud_does_not_depend_on_how_many_threads_cast_it(room):
+    """Parts of a sweep run on the raycaster's threads; 1, 2 and 3 threads give the same bytes
+    (firing order kept: t never decreases)."""
+    model, data, semantics, _ = room
+    clouds = []
+    for threads in (1, 2, 3):
+        raycaster = Raycaster.from_model(model, data, semantics, threads=threads)
+        lidar = Lidar(FAST, model, semantics, np.random.default_rng(5), raycaster)
+        assert len(lidar._parts) == threads
+        clouds.append(lidar.sample(data).points)
+    for other in clouds[1:]:
+        assert other.tobytes() == clouds[0].tobytes()
+    assert np.all(np.diff(clouds[0]["t"]) >= 0)
+
+
 def moving_room(room, linear: float, angular: float):
     model, _, semantics, raycaster = room
     data = mujoco.MjData(model)
@@ -298,7 +314,7 @@ def primitives():
     return model, data, semantics, Raycaster.from_model(model, data, semantics)
 
 
-def test_open3d_and_mj_multiray_agree_on_every_primitive(primitives):
+def test_embree_and_mj_multiray_agree_on_every_primitive(primitives):
     model, data, semantics, raycaster = primitives
     rng = np.random.default_rng(0)
     directions = rng.normal(size=(20000, 3))
@@ -329,7 +345,7 @@ def test_lidar_backends_agree(primitives):
     clouds = [
         Lidar(dataclasses.replace(config, backend=backend), model, semantics,
               np.random.default_rng(0), raycaster).sample(data)
-        for backend in ("open3d", "mujoco")
+        for backend in ("embree", "mujoco")
     ]  # fmt: skip
     keys = [points["ring"].astype(np.int64) * 512 + points["column"] for points in
             (clouds[0].points, clouds[1].points)]  # fmt: skip
@@ -358,10 +374,15 @@ def test_planes_are_hit_exactly_from_the_front_and_within_their_half_sizes():
         ],
         dtype=np.float32,
     )
-    t_hit = np.full(len(rays), np.inf, dtype=np.float32)
-    geometry = np.full(len(rays), 0xFFFFFFFF, dtype=np.uint32)
-    normals = np.zeros((len(rays), 3), dtype=np.float32)
-    kernels.hit_planes(rays, t_hit, geometry, normals, planes, np.array([7, 9], np.uint32))
+    t_hit = np.empty(len(rays), dtype=np.float32)
+    geometry = np.empty(len(rays), dtype=np.uint32)
+    normals = np.empty((len(rays), 3), dtype=np.float32)
+    scene = EmbreeScene()  # no triangles: the planes alone
+    scene.commit()
+    kernels.cast_with_planes(
+        scene.intersect8, scene.handle, rays, planes, np.array([7, 9], np.uint32), t_hit,
+        geometry, normals,
+    )  # fmt: skip
     np.testing.assert_allclose(t_hit, [2.0, 3.0, 2.0, np.inf, 1.25], rtol=1e-6)
     assert geometry.tolist() == [7, 9, 7, 0xFFFFFFFF, 9]
     np.testing.assert_allclose(normals[0], [0, 0, 1])

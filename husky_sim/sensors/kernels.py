@@ -1,10 +1,12 @@
 """Compiled (numba) per-ray loops of the ray caster and the LiDAR: one pass where numpy needs ten.
 
-Each kernel is a plain loop over rays, compiled once per machine (`cache=True`) and run on one
-thread, so results are bit-for-bit those of the same arithmetic in numpy, in float32 where the
-LiDAR works in float32. Measured on the 2-core development machine, 1024 x 128 rays:
-`measure_points` 1.5 ms against 4.8 ms for the numpy version it replaced (most of that was
-strided writes into the structured point array), `fill_rays` ~0.3 ms against 1.2 ms.
+Each kernel is a plain loop over rays, compiled once per machine (`cache=True`), releasing the
+GIL so that the LiDAR runs one per core on parts of a sweep. Results are bit-for-bit those of
+the same arithmetic in numpy, in float32 where the LiDAR works in float32, whatever the split.
+
+The Embree kernels cast packets of 8 consecutive rays (rtcIntersect8, husky_sim.sensors.embree):
+within a column the rays share an origin and fan out by 0.35 deg, so a packet walks one path
+through the BVH. Planes are met exactly, before Embree, whose rays then stop at the plane.
 """
 
 from __future__ import annotations
@@ -12,53 +14,146 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from husky_sim.sensors import embree
+
 # Planes packed as rows: centre (3), x axis (3), y axis (3), normal (3), half sizes (2; 0 is
 # unbounded, as in MuJoCo), all world frame.
 PLANE_ROW = 14
 
+# Rays per block of trace_sweep (a multiple of the packet size).
+_BLOCK = 1024
+
 
 @numba.njit(cache=True, nogil=True)
-def hit_planes(
+def nearest_planes(
     rays: np.ndarray,
-    t_hit: np.ndarray,
-    geometry: np.ndarray,
-    normals: np.ndarray,
+    first: int,
+    last: int,
     planes: np.ndarray,
-    plane_geometry: np.ndarray,
+    plane_distance: np.ndarray,
+    plane_row: np.ndarray,
 ) -> None:
-    """Lower t_hit (and set geometry, normal) where a ray meets a plane first, in place.
-
-    As MuJoCo's ray_plane: a plane is hit only from its front side (direction against the
-    normal), inside its half sizes (0: unbounded). rays float32 (N, 6) origin, direction.
-    """
-    for p in range(planes.shape[0]):
-        cx, cy, cz = planes[p, 0], planes[p, 1], planes[p, 2]
-        nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
-        half_x, half_y = planes[p, 12], planes[p, 13]
-        for i in range(rays.shape[0]):
+    """The first plane each of rays first .. last - 1 meets (rays float32 (N, 6): origin,
+    direction): its distance and row into plane_distance, plane_row (from index 0); inf, -1 for
+    none. As MuJoCo's ray_plane: a plane is hit only from its front side (direction against the
+    normal), inside its half sizes (0: unbounded)."""
+    for i in range(first, last):
+        best, row = np.inf, -1
+        for p in range(planes.shape[0]):
+            cx, cy, cz = planes[p, 0], planes[p, 1], planes[p, 2]
+            nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
+            half_x, half_y = planes[p, 12], planes[p, 13]
             facing = rays[i, 3] * nx + rays[i, 4] * ny + rays[i, 5] * nz
             if facing > -1e-12:
                 continue
             ox, oy, oz = rays[i, 0] - cx, rays[i, 1] - cy, rays[i, 2] - cz
             t = -(ox * nx + oy * ny + oz * nz) / facing
-            if t < 0.0 or t >= t_hit[i]:
+            if t < 0.0 or t >= best:
                 continue
             hx = ox + t * rays[i, 3]
             hy = oy + t * rays[i, 4]
             hz = oz + t * rays[i, 5]
-            if (
-                half_x > 0.0
-                and abs(hx * planes[p, 3] + hy * planes[p, 4] + hz * planes[p, 5]) > half_x
-            ):
+            across = hx * planes[p, 3] + hy * planes[p, 4] + hz * planes[p, 5]
+            if half_x > 0.0 and abs(across) > half_x:
                 continue
-            if (
-                half_y > 0.0
-                and abs(hx * planes[p, 6] + hy * planes[p, 7] + hz * planes[p, 8]) > half_y
-            ):
+            along = hx * planes[p, 6] + hy * planes[p, 7] + hz * planes[p, 8]
+            if half_y > 0.0 and abs(along) > half_y:
                 continue
-            t_hit[i] = t
-            geometry[i] = plane_geometry[p]
-            normals[i, 0], normals[i, 1], normals[i, 2] = nx, ny, nz
+            best, row = t, p
+        plane_distance[i - first], plane_row[i - first] = best, row
+
+
+@numba.njit(cache=True, nogil=True)
+def _cast_range(
+    function: int,
+    scene: int,
+    rays: np.ndarray,
+    first: int,
+    last: int,
+    planes: np.ndarray,
+    plane_geometry: np.ndarray,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+) -> None:
+    """Nearest hits of rays first .. last - 1, packet by packet: Embree within the nearest
+    plane's distance, else that plane. (The packet loop stays inside this function: a call per
+    packet that passes arrays cost 5 ms a sweep in reference counting.)"""
+    packet, words, valid = embree.aligned_packet()
+    plane_distance = np.empty(last - first, dtype=np.float64)
+    plane_row = np.empty(last - first, dtype=np.int64)
+    nearest_planes(rays, first, last, planes, plane_distance, plane_row)
+    hit_normal = np.empty(3, dtype=np.float32)
+    for start in range(first, last, embree.PACKET):
+        lanes = min(embree.PACKET, last - start)
+        for lane in range(embree.PACKET):
+            if lane < lanes:
+                valid[lane] = -1
+                far = np.float32(plane_distance[start + lane - first])
+                embree.load_ray(packet, words, lane, rays[start + lane], far)
+            else:
+                valid[lane] = 0
+        embree.intersect8_call(
+            np.uintp(function), valid.ctypes.data, np.uintp(scene), packet.ctypes.data
+        )
+        for lane in range(lanes):
+            i = start + lane
+            distance[i], geometry[i] = embree.read_hit(packet, words, lane, hit_normal)
+            row = plane_row[i - first]
+            if geometry[i] == embree.MISS and row >= 0:
+                distance[i] = plane_distance[i - first]
+                geometry[i] = plane_geometry[row]
+                hit_normal[0] = planes[row, 9]
+                hit_normal[1] = planes[row, 10]
+                hit_normal[2] = planes[row, 11]
+            normal[i, 0], normal[i, 1], normal[i, 2] = hit_normal[0], hit_normal[1], hit_normal[2]
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_with_planes(
+    function: int,
+    scene: int,
+    rays: np.ndarray,
+    planes: np.ndarray,
+    plane_geometry: np.ndarray,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+) -> None:
+    """Nearest hits of rays float32 (N, 6) (origin, direction; distances in units of its length)
+    on an Embree scene (function: rtcIntersect8's address, scene: its handle) and planes (rows
+    of PLANE_ROW, ids plane_geometry): distance float32 (inf: none), geometry id uint32
+    (embree.MISS: none), unit normal float32 (zero: none)."""
+    _cast_range(
+        function, scene, rays, 0, rays.shape[0], planes, plane_geometry, distance, geometry, normal
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_range(
+    rays: np.ndarray,
+    first: int,
+    last: int,
+    ring: np.ndarray,
+    column: np.ndarray,
+    origins: np.ndarray,
+    horizontal: np.ndarray,
+    up: np.ndarray,
+    cos_altitude: np.ndarray,
+    sin_altitude: np.ndarray,
+) -> None:
+    """fill_rays for rays first .. last - 1."""
+    moving_origin = origins.shape[0] > 1
+    moving_up = up.shape[0] > 1
+    for k in range(first, last):
+        b, j = ring[k], column[k]
+        c, s = cos_altitude[b], sin_altitude[b]
+        o = j if moving_origin else 0
+        u = j if moving_up else 0
+        rays[k, 0], rays[k, 1], rays[k, 2] = origins[o, 0], origins[o, 1], origins[o, 2]
+        rays[k, 3] = c * horizontal[j, 0] + s * up[u, 0]
+        rays[k, 4] = c * horizontal[j, 1] + s * up[u, 1]
+        rays[k, 5] = c * horizontal[j, 2] + s * up[u, 2]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -74,32 +169,119 @@ def fill_rays(
 ) -> None:
     """Ray k (of ring b = ring[k], column j = column[k]) from origins[j] (or origins[0] when
     one) along cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0]), into rays (K, 6)."""
-    moving_origin = origins.shape[0] > 1
-    moving_up = up.shape[0] > 1
-    for k in range(rays.shape[0]):
-        b, j = ring[k], column[k]
-        c, s = cos_altitude[b], sin_altitude[b]
-        o = j if moving_origin else 0
-        u = j if moving_up else 0
-        rays[k, 0], rays[k, 1], rays[k, 2] = origins[o, 0], origins[o, 1], origins[o, 2]
-        rays[k, 3] = c * horizontal[j, 0] + s * up[u, 0]
-        rays[k, 4] = c * horizontal[j, 1] + s * up[u, 1]
-        rays[k, 5] = c * horizontal[j, 2] + s * up[u, 2]
+    _fill_range(
+        rays, 0, rays.shape[0], ring, column, origins, horizontal, up, cos_altitude, sin_altitude
+    )
 
 
 @numba.njit(cache=True, nogil=True)
-def measure_points(
+def _measure_range(
+    distance: np.ndarray,
+    first: int,
+    last: int,
+    noise: np.ndarray,
+    draws: np.ndarray,
+    ray_id: np.ndarray,
+    resolution: np.float32,
+    min_range: np.float32,
+    max_range: np.float32,
+    measured: np.ndarray,
+) -> int:
+    """measure_ranges for rays first .. last - 1."""
+    noisy = draws.shape[0] > 0
+    inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
+    count = 0
+    for k in range(first, last):
+        d = distance[k]
+        if noisy:  # the draw of the ray's place in the full sweep
+            d = d + noise[draws[ray_id[k]]]
+        if resolution > 0:
+            d = np.float32(np.rint(d * inverse)) * resolution
+        if d >= min_range and d <= max_range:  # also drops misses (inf, nan)
+            measured[k] = d
+            count += 1
+        else:
+            measured[k] = np.nan
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def trace_sweep(
+    function: int,
+    scene: int,
+    first: int,
+    last: int,
+    rays: np.ndarray,
+    ring: np.ndarray,
+    column: np.ndarray,
+    origins: np.ndarray,
+    horizontal: np.ndarray,
+    up: np.ndarray,
+    cos_altitude: np.ndarray,
+    sin_altitude: np.ndarray,
+    planes: np.ndarray,
+    plane_geometry: np.ndarray,
+    noise: np.ndarray,
+    draws: np.ndarray,
+    ray_id: np.ndarray,
+    resolution: np.float32,
+    min_range: np.float32,
+    max_range: np.float32,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+    measured: np.ndarray,
+) -> int:
+    """Cast rays first .. last - 1 of a sweep (fill_rays' layout, into `rays`), meet them with
+    the scene (cast_with_planes) and measure their ranges (measure_ranges); return how many
+    are returns. One call per part of a sweep; parts may run on separate threads."""
+    count = 0
+    for start in range(first, last, _BLOCK):  # blocks that stay in cache from pass to pass
+        stop = min(start + _BLOCK, last)
+        _fill_range(
+            rays, start, stop, ring, column, origins, horizontal, up, cos_altitude, sin_altitude
+        )
+        _cast_range(
+            function, scene, rays, start, stop, planes, plane_geometry, distance, geometry, normal
+        )
+        count += _measure_range(
+            distance, start, stop, noise, draws, ray_id, resolution, min_range, max_range, measured
+        )
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def measure_ranges(
+    distance: np.ndarray,
+    noise: np.ndarray,
+    draws: np.ndarray,
+    ray_id: np.ndarray,
+    resolution: np.float32,
+    min_range: np.float32,
+    max_range: np.float32,
+    measured: np.ndarray,
+) -> int:
+    """Measured range of every ray into `measured` (NaN: no return); return how many returns.
+
+    Range: distance + noise[draws[ray_id]] (when draws is not empty; ray_id is each ray's index
+    in the full sweep, which picks its draw), quantised to `resolution` (0: none, half to even),
+    kept inside [min_range, max_range]."""
+    return _measure_range(
+        distance, 0, distance.shape[0], noise, draws, ray_id, resolution, min_range, max_range,
+        measured,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def write_points(
     out: np.ndarray,
+    first: int,
+    last: int,
+    measured: np.ndarray,
     distance: np.ndarray,
     geometry: np.ndarray,
     normal: np.ndarray,
     rays: np.ndarray,
-    noise: np.ndarray,
-    draws: np.ndarray,
-    resolution: np.float32,
-    min_range: np.float32,
-    max_range: np.float32,
-    ray_id: np.ndarray,
     local: np.ndarray,
     ring: np.ndarray,
     column: np.ndarray,
@@ -113,24 +295,16 @@ def measure_points(
     terrain_flat: np.ndarray,
     terrain_grid: np.ndarray,
 ) -> int:
-    """Write the valid returns of a sweep into `out` (POINT_DTYPE, >= N rows); return the count.
+    """Write the returns among rays first .. last - 1 (measured range not NaN) into `out`
+    (POINT_DTYPE, in ray order from row 0); return their count.
 
-    Rays are the cast ones (K); ray_id (K,) is each one's index in the full sweep, which picks
-    its draw. Range: distance + noise[draws[ray_id]] (when draws is not empty), quantised to
-    `resolution` (0: none, half to even), kept inside [min_range, max_range]. Intensity is the
-    class reflectivity times |cos(incidence)|; a point is traversable when its geom is and the
-    normal, turned toward the sensor, is within the slope limit.
+    Intensity is the class reflectivity times |cos(incidence)|; a point is traversable when its
+    geom is and the normal, turned toward the sensor, is within the slope limit.
     """
     count = 0
-    noisy = draws.shape[0] > 0
-    inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
-    for i in range(distance.shape[0]):
-        d = distance[i]
-        if noisy:  # the draw of the ray's place in the full sweep
-            d = d + noise[draws[ray_id[i]]]
-        if resolution > 0:
-            d = np.float32(np.rint(d * inverse)) * resolution
-        if not (d >= min_range and d <= max_range):  # also drops misses (inf, nan)
+    for i in range(first, last):
+        d = measured[i]
+        if np.isnan(d):
             continue
         g = geometry[i]
         along = normal[i, 0] * rays[i, 3] + normal[i, 1] * rays[i, 4] + normal[i, 2] * rays[i, 5]

@@ -20,6 +20,7 @@ that encloses the sensor (its own housing) is left out.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
@@ -49,6 +50,10 @@ POINT_DTYPE = np.dtype(
         ("geom", np.int32),  # MuJoCo geom id hit
     ]
 )
+
+# Parts of a sweep per raycaster thread (measured, obstacle course, 2 threads: 1 per thread
+# 14.9 ms a sweep, 2 per thread 15.5, 4 per thread 16.1; the halves cost the same within 2 %).
+_PARTS_PER_THREAD = 1
 
 # Near-infrared reflectivity per class (0..1), a rough stand-in for the OS1 reflectivity channel.
 _REFLECTIVITY: dict[str, float] = {
@@ -90,7 +95,7 @@ class LidarConfig:
     # Gaussian of this sigma (m) before its slope is taken; 0 takes each triangle's own slope.
     slope_scale_m: float = constrained(0.3, nonnegative=True)
     motion_distortion: bool = constrained(True)
-    backend: str = constrained("open3d", choices=("open3d", "mujoco"))
+    backend: str = constrained("embree", choices=("embree", "mujoco"))
 
     def __post_init__(self) -> None:
         if self.rate_hz not in (10.0, 20.0):
@@ -165,7 +170,9 @@ class Lidar:
     listed, column by column (the firing order, so `t` never decreases along the cloud); the
     rays the robot's own body blocks (`self_occluded`, fixed by the mount) are never cast.
     Range noise is drawn for every ray id, hit or not, so both backends put the same noise on
-    the same ray.
+    the same ray. The sweep is cast in one part per raycaster thread (kernels.trace_sweep:
+    fill, Embree, range; then kernels.write_points), each part's points written where its
+    rays start and closed up afterwards: the cloud is the same bytes for any thread count.
     """
 
     def __init__(
@@ -224,6 +231,17 @@ class Lidar:
         ray = ray[np.lexsort((ray // columns, ray % columns))]
         self._cast = ray
         self._rays = np.empty((len(ray), 6), dtype=np.float32)
+        # Per cast ray, rewritten every sweep: hit distance (m), geometry id, unit normal, and
+        # measured range (NaN: no return).
+        self._distance = np.empty(len(ray), dtype=np.float32)
+        self._geometry = np.empty(len(ray), dtype=np.uint32)
+        self._normal = np.empty((len(ray), 3), dtype=np.float32)
+        self._measured = np.empty(len(ray), dtype=np.float32)
+        # Parts of a sweep cast on separate threads: contiguous runs of whole packets.
+        packets = -(-len(ray) // 8)
+        bounds = np.linspace(0, packets, _PARTS_PER_THREAD * raycaster.threads + 1)
+        bounds = np.unique(np.minimum(8 * np.round(bounds).astype(np.int64), len(ray)))
+        self._parts = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._ray_fields = {  # per cast ray, fixed by the beam layout
             "ring": (ray // columns).astype(np.uint16),
             "column": (ray % columns).astype(np.uint16),
@@ -232,23 +250,27 @@ class Lidar:
         }
 
     def sample(self, data: mujoco.MjData) -> PointCloud:
-        """Cast one sweep at data.time (kinematics of `data` must be current)."""
+        """Cast one sweep at data.time (kinematics of `data` must be current). Not reentrant:
+        one sweep at a time per Lidar (its parts run on the raycaster's threads)."""
         config = self.config
         position = data.site_xpos[self.site_id].copy()
         rotation = data.site_xmat[self.site_id].reshape(3, 3).copy()
         sweep = self._sweep_axes(data, position, rotation)
-        draws = None
+        draws = self._no_draws
         if config.range_noise_m > 0.0:
             draws = np.frombuffer(self.rng.bytes(2 * self._ray_count), dtype=np.uint16)
-        self._fill_rays(sweep)
+        # Each part's points go to the rows of its own rays, then close up (_close_up).
+        rows = np.empty(len(self._cast), dtype=POINT_DTYPE)
         if config.backend == "mujoco":
-            distance, geometry, normal = self._cast_exact(data)
+            parts = [(0, len(self._cast))]
+            counts = [self._cast_exact(data, sweep, draws, rows)]
         else:
-            distance, geometry, normal = self.raycaster.cast_rays_raw(self._rays)
-        points = self._measure(distance, geometry, normal, draws)
+            parts = self._parts
+            counts = self.raycaster.map(lambda part: self._trace(part, sweep, draws, rows), parts)
+        total = _close_up(rows, parts, counts)
         return PointCloud(
             stamp=float(data.time),
-            points=points,
+            points=rows[:total],
             sensor_position=position,
             sensor_rotation=rotation,
             beams=config.beams,
@@ -287,51 +309,92 @@ class Lidar:
             rotation[None, :, 2].astype(np.float32),
         )
 
-    def _fill_rays(self, sweep: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
-        """Write origin and world direction of every cast ray into self._rays."""
-        origins, horizontal, up = sweep
+    def _trace(
+        self,
+        part: tuple[int, int],
+        sweep: tuple[np.ndarray, np.ndarray, np.ndarray],
+        draws: np.ndarray,
+        rows: np.ndarray,
+    ) -> int:
+        """Fill, cast and measure the cast rays part[0] .. part[1] - 1, and write their points
+        from rows[part[0]] on; the count of points."""
+        config = self.config
+        fields = self._ray_fields
+        scene = self.raycaster.scene
+        measured = kernels.trace_sweep(
+            scene.intersect8,
+            scene.handle,
+            part[0],
+            part[1],
+            self._rays,
+            fields["ring"],
+            fields["column"],
+            *sweep,
+            self._cos_altitude,
+            self._sin_altitude,
+            *self.raycaster.planes,
+            self._noise_table,
+            draws,
+            self._cast,
+            np.float32(config.range_resolution_m),
+            np.float32(config.min_range_m),
+            np.float32(config.max_range_m),
+            self._distance,
+            self._geometry,
+            self._normal,
+            self._measured,
+        )
+        return self._write(part, rows, measured)
+
+    def _cast_exact(
+        self,
+        data: mujoco.MjData,
+        sweep: tuple[np.ndarray, np.ndarray, np.ndarray],
+        draws: np.ndarray,
+        rows: np.ndarray,
+    ) -> int:
+        """The sweep through mj_multiRay (one call per column's origin), its points written
+        into rows; the count of points."""
+        config = self.config
         fields = self._ray_fields
         kernels.fill_rays(
             self._rays,
             fields["ring"],
             fields["column"],
-            origins,
-            horizontal,
-            up,
+            *sweep,
             self._cos_altitude,
             self._sin_altitude,
         )
-
-    def _cast_exact(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """mj_multiRay on the cast rays (column by column: one call per column's origin)."""
         hits = self.raycaster.cast_exact(data, self._rays[:, :3], self._rays[:, 3:])
-        geometry = self.raycaster.geometry_of_geom[hits.geom_id]
-        return hits.distance, geometry, hits.normal
-
-    def _measure(
-        self,
-        distance: np.ndarray,
-        geometry: np.ndarray,
-        normal: np.ndarray,
-        draws: np.ndarray | None,
-    ) -> np.ndarray:
-        """Points of the sweep from the raw hits of its rays (see kernels.measure_points): the
-        first rows of a fresh buffer, written once by the kernel (no copy)."""
-        config = self.config
-        fixed = self._ray_fields
-        points = np.empty(len(self._cast), dtype=POINT_DTYPE)
-        count = kernels.measure_points(
-            points,
-            distance,
-            geometry,
-            normal,
-            self._rays,
+        self._distance[:] = hits.distance
+        self._geometry[:] = self.raycaster.geometry_of_geom[hits.geom_id]
+        self._normal[:] = hits.normal
+        measured = kernels.measure_ranges(
+            self._distance,
             self._noise_table,
-            self._no_draws if draws is None else draws,
+            draws,
+            self._cast,
             np.float32(config.range_resolution_m),
             np.float32(config.min_range_m),
             np.float32(config.max_range_m),
-            self._cast,
+            self._measured,
+        )
+        return self._write((0, len(self._cast)), rows, measured)
+
+    def _write(self, part: tuple[int, int], rows: np.ndarray, measured: int) -> int:
+        """Points of the measured rays part[0] .. part[1] - 1 (kernels.write_points) from
+        rows[part[0]] on; their count (`measured`, checked)."""
+        fixed = self._ray_fields
+        first, last = part
+        written = kernels.write_points(
+            rows[first:last],
+            first,
+            last,
+            self._measured,
+            self._distance,
+            self._geometry,
+            self._normal,
+            self._rays,
             fixed["local"],
             fixed["ring"],
             fixed["column"],
@@ -343,14 +406,29 @@ class Lidar:
             self._min_slope_cosine,
             *self._terrain,
         )
-        return points[:count]
+        if written != measured:
+            raise RuntimeError(f"LiDAR: {written} points written, {measured} measured")
+        return written
+
+
+def _close_up(rows: np.ndarray, parts: list[tuple[int, int]], counts: list[int]) -> int:
+    """Move the counts[i] rows from parts[i][0] of each part down behind those of the parts
+    before it (memmove: the blocks may overlap); return the total."""
+    end = 0
+    size = rows.itemsize
+    for (first, _), count in zip(parts, counts, strict=True):
+        if first != end and count:
+            base = rows.ctypes.data
+            ctypes.memmove(base + end * size, base + first * size, count * size)
+        end += count
+    return end
 
 
 def _terrain_slope_table(
     model: mujoco.MjModel, raycaster: Raycaster, config: LidarConfig
 ) -> tuple[np.uint32, np.ndarray, np.ndarray]:
-    """(Open3D geometry id, flat flags (rows, columns) uint8, grid) of the first axis-aligned
-    heightfield in the scene, for kernels.measure_points; a table that matches no geometry when
+    """(geometry id, flat flags (rows, columns) uint8, grid) of the first axis-aligned
+    heightfield in the scene, for kernels.write_points; a table that matches no geometry when
     there is none or slope_scale_m is 0.
 
     The heights are smoothed with a Gaussian of sigma slope_scale_m and the slope of the smoothed

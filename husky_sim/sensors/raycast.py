@@ -1,33 +1,39 @@
-"""Ray casting against a compiled world: an Open3D (Embree) scene, with MuJoCo as the exact check.
+"""Ray casting against a compiled world: an Embree scene, with MuJoCo as the exact check.
 
 `Raycaster.from_model` tessellates every geom the robot does not own (heightfields, boxes,
-cylinders, capsules, spheres, ellipsoids and meshes) into one Open3D `RaycastingScene`, once per
-world, at the geom poses of the given `MjData`; planes are intersected exactly after Embree
-(kernels.hit_planes, one-sided and unbounded at size 0 as in MuJoCo): a world-sized quad made
-the Embree cast ~15 % slower (measured, obstacle_course). Curved primitives are tessellated so
-that the surface lies within `tolerance_m` of MuJoCo's exact primitive (a few millimetres by
-default, well inside the 2 cm the LiDAR needs). `cast` answers a batch of rays in one Embree
-call; `cast_exact` answers the same rays with `mujoco.mj_multiRay` on live geom poses (slow on
-heightfields, kept as the reference). Both skip the same geoms: the robot's (by semantic class)
-and those MuJoCo's own ray caster ignores (fully transparent ones).
+cylinders, capsules, spheres, ellipsoids and meshes) into one Embree scene
+(husky_sim.sensors.embree), once per world, at the geom poses of the given `MjData`; planes are
+intersected exactly (kernels.nearest_plane, one-sided and unbounded at size 0 as in MuJoCo)
+and Embree's rays stop at them: a world-sized quad made the Embree cast ~15 % slower, tiles of
+it slower still (measured, obstacle_course). Curved primitives are tessellated so that the
+surface lies within `tolerance_m` of MuJoCo's exact primitive (a few millimetres by default,
+well inside the 2 cm the LiDAR needs). `cast` answers a batch of rays; `cast_exact` answers the
+same rays with `mujoco.mj_multiRay` on live geom poses (slow on heightfields, kept as the
+reference). Both skip the same geoms: the robot's (by semantic class) and those MuJoCo's own ray
+caster ignores (fully transparent ones).
 
 The scene is static: geoms of moving non-robot bodies stay where they were at construction.
-All positions are metres in the world frame.
+All positions are metres in the world frame. `map` runs work on the raycaster's threads (one per
+core): the compiled ray loops release the GIL.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple, TypeVar
 
 import mujoco
 import numpy as np
-import open3d as o3d
 
 from husky_sim.sensors import kernels
+from husky_sim.sensors.embree import MISS, EmbreeScene
 from husky_sim.sim.semantics import GeomSemantics
 
-_MISS = np.uint32(0xFFFFFFFF)  # Open3D's INVALID_ID
+Item = TypeVar("Item")
+Result = TypeVar("Result")
 
 
 class RayHits(NamedTuple):
@@ -51,7 +57,7 @@ class Raycaster:
     def __init__(
         self,
         model: mujoco.MjModel,
-        scene: o3d.t.geometry.RaycastingScene,
+        scene: EmbreeScene,
         geom_of_geometry: np.ndarray,
         included: np.ndarray,
         triangle_count: int,
@@ -60,16 +66,18 @@ class Raycaster:
     ) -> None:
         self.model = model
         self.scene = scene
-        self.geom_of_geometry = geom_of_geometry  # int32, Open3D geometry id -> geom id
+        self.geom_of_geometry = geom_of_geometry  # int32, geometry id -> geom id
         self.included = included  # bool (ngeom,), geoms present in the scene
         self.triangle_count = triangle_count
-        self.threads = threads
-        # Exact planes: kernels.hit_planes rows and their geometry ids (after Embree's).
+        # Worker threads of `map` (0: one per core this process may use).
+        self.threads = threads if threads > 0 else len(os.sched_getaffinity(0))
+        self._pool: ThreadPoolExecutor | None = None
+        # Exact planes: kernels.nearest_plane rows and their geometry ids (after Embree's).
         self.planes = planes or (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
-        # geom id -> Open3D geometry id; the extra last entry (reached by geom -1) is a miss.
-        self.geometry_of_geom = np.full(model.ngeom + 1, _MISS, dtype=np.uint32)
+        # geom id -> geometry id; the extra last entry (reached by geom -1) is a miss.
+        self.geometry_of_geom = np.full(model.ngeom + 1, MISS, dtype=np.uint32)
         self.geometry_of_geom[geom_of_geometry] = np.arange(geom_of_geometry.size)
-        # Open3D geometry id -> geom id; misses (INVALID_ID) are clipped onto the last entry.
+        # geometry id -> geom id; misses (MISS) are clipped onto the last entry.
         self._geom_lookup = np.append(geom_of_geometry, -1).astype(np.int32)
 
     @classmethod
@@ -87,7 +95,7 @@ class Raycaster:
 
         geom_groups: only geoms of these MuJoCo groups (all groups when None).
         tolerance_m: largest gap between a tessellated curved surface and the exact primitive.
-        threads: Embree threads per cast (0: all cores).
+        threads: worker threads of `map` (0: one per core).
         """
         if semantics.class_id.shape[0] != model.ngeom:
             raise ValueError(
@@ -100,7 +108,7 @@ class Raycaster:
         posed.mocap_pos[:] = data.mocap_pos
         posed.mocap_quat[:] = data.mocap_quat
         mujoco.mj_kinematics(model, posed)
-        scene = o3d.t.geometry.RaycastingScene()
+        scene = EmbreeScene()
         geom_of_geometry: list[int] = []
         planes: list[tuple[int, np.ndarray]] = []
         triangle_count = 0
@@ -113,23 +121,16 @@ class Raycaster:
             if triangles.shape[0] == 0:
                 included[geom_id] = False
                 continue
-            world = vertices @ rotation.T + posed.geom_xpos[geom_id]
-            geometry_id = scene.add_triangles(
-                o3d.core.Tensor(world.astype(np.float32)),
-                o3d.core.Tensor(triangles.astype(np.uint32)),
-            )
-            if geometry_id != len(geom_of_geometry):
-                raise RuntimeError("Open3D geometry ids are not consecutive")
+            scene.add_triangles(vertices @ rotation.T + posed.geom_xpos[geom_id], triangles)
             geom_of_geometry.append(int(geom_id))
             triangle_count += int(triangles.shape[0])
-        # Planes are intersected exactly, after Embree, under the ids that follow its own.
+        scene.commit()
+        # Planes are intersected exactly, under the ids that follow Embree's.
         plane_rows = np.zeros((len(planes), kernels.PLANE_ROW))
         plane_ids = np.arange(len(geom_of_geometry), len(geom_of_geometry) + len(planes))
         for row, (geom_id, plane) in enumerate(planes):
             plane_rows[row] = plane
             geom_of_geometry.append(geom_id)
-        # Open3D builds the BVH on the first query: do it now, not in a race between threads.
-        scene.cast_rays(o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], dtype=np.float32)))
         return cls(
             model,
             scene,
@@ -140,38 +141,45 @@ class Raycaster:
             (plane_rows, plane_ids.astype(np.uint32)),
         )
 
-    def cast_rays_raw(
-        self, rays: np.ndarray, threads: int | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Raw Embree query: rays float32 (N, 6) = origin, direction (world frame), contiguous.
+    def map(self, function: Callable[[Item], Result], items: Iterable[Item]) -> list[Result]:
+        """function over items, results in order: the last item on the calling thread, the
+        others on `threads - 1` worker threads (one item per thread is the fastest split)."""
+        items = list(items)
+        if self.threads == 1 or len(items) < 2:
+            return [function(item) for item in items]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="raycaster")
+        others = [self._pool.submit(function, item) for item in items[:-1]]
+        last = function(items[-1])
+        return [future.result() for future in others] + [last]
 
-        Returns views of the Open3D result: t_hit float32 (N,) (+inf for a miss), Open3D
-        geometry ids uint32 (N,) (map hits through `geom_of_geometry`) and unit normals float32
-        (N, 3). The fast path the LiDAR uses, with rays it builds in place. threads: Embree
-        threads for this call (default: the raycaster's); safe to call from several threads.
-        """
-        threads = self.threads if threads is None else threads
-        result = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=threads)
-        distance = result["t_hit"].numpy()
-        geometry = result["geometry_ids"].numpy()
-        normal = result["primitive_normals"].numpy()
-        if self.planes[0].shape[0]:
-            kernels.hit_planes(rays, distance, geometry, normal, *self.planes)
-        return distance, geometry, normal
+    def cast_raw(
+        self, rays: np.ndarray, distance: np.ndarray, geometry: np.ndarray, normal: np.ndarray
+    ) -> None:
+        """Nearest hits of rays float32 (N, 6) (origin, direction; world frame, contiguous), in
+        place: distance float32 (N,) (+inf for a miss), geometry ids uint32 (N,) (map them
+        through `geom_of_geometry`; MISS for a miss) and unit normals float32 (N, 3)."""
+        kernels.cast_with_planes(
+            self.scene.intersect8, self.scene.handle, rays, *self.planes, distance, geometry, normal
+        )
 
     def geom_ids(self, geometry_ids: np.ndarray) -> np.ndarray:
-        """MuJoCo geom ids (int32, -1 for a miss) of raw Open3D geometry ids."""
+        """MuJoCo geom ids (int32, -1 for a miss) of raw geometry ids."""
         last = np.uint32(self._geom_lookup.shape[0] - 1)
         return self._geom_lookup[np.minimum(geometry_ids, last)]
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
         """Nearest hits of rays origins (N, 3) + t * directions (N, 3), world frame, via Embree."""
         origins, directions = _check_rays(origins, directions)
-        rays = np.empty((origins.shape[0], 6), dtype=np.float32)
+        count = origins.shape[0]
+        rays = np.empty((count, 6), dtype=np.float32)
         rays[:, :3] = origins
         rays[:, 3:] = directions
-        distance, geometry, normal = self.cast_rays_raw(rays)
-        return RayHits(distance.copy(), self.geom_ids(geometry), normal.copy())
+        distance = np.empty(count, dtype=np.float32)
+        geometry = np.empty(count, dtype=np.uint32)
+        normal = np.empty((count, 3), dtype=np.float32)
+        self.cast_raw(rays, distance, geometry, normal)
+        return RayHits(distance, self.geom_ids(geometry), normal)
 
     def cast_exact(
         self, data: mujoco.MjData, origins: np.ndarray, directions: np.ndarray
@@ -243,7 +251,7 @@ class Raycaster:
 
 
 def _plane_row(model: mujoco.MjModel, posed: mujoco.MjData, geom_id: int) -> np.ndarray:
-    """A plane geom as a kernels.hit_planes row: centre, x, y and normal axes, half sizes."""
+    """A plane geom as a kernels.nearest_plane row: centre, x, y and normal axes, half sizes."""
     axes = posed.geom_xmat[geom_id].reshape(3, 3)
     size = model.geom_size[geom_id]
     return np.concatenate(
