@@ -256,9 +256,7 @@ class Lidar:
         position = data.site_xpos[self.site_id].copy()
         rotation = data.site_xmat[self.site_id].reshape(3, 3).copy()
         sweep = self._sweep_axes(data, position, rotation)
-        draws = self._no_draws
-        if config.range_noise_m > 0.0:
-            draws = np.frombuffer(self.rng.bytes(2 * self._ray_count), dtype=np.uint16)
+        draws = self._draws() if config.range_noise_m > 0.0 else self._no_draws
         # Each part's points go to the rows of its own rays, then close up (_close_up).
         rows = np.empty(len(self._cast), dtype=POINT_DTYPE)
         if config.backend == "mujoco":
@@ -281,7 +279,14 @@ class Lidar:
     def skip(self, data: mujoco.MjData) -> None:
         """A sweep not cast (Simulation.set_demand): draw its noise, as sample would."""
         if self.config.range_noise_m > 0.0:
-            self.rng.bytes(2 * self._ray_count)
+            self._draws()
+
+    def _draws(self) -> np.ndarray:
+        """One 16-bit noise draw per ray id (uint16 (beams * columns,)). The same stream as
+        `rng.bytes(2 * rays)` (which makes these uint32 and copies them thrice), in half the
+        time."""
+        words = self.rng.integers(0, 1 << 32, size=(self._ray_count + 1) // 2, dtype=np.uint32)
+        return words.view(np.uint16)[: self._ray_count]
 
     def _sweep_axes(
         self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray
