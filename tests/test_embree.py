@@ -19,7 +19,7 @@ def _cast(scene: EmbreeScene, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     geometry = np.empty(len(rays), dtype=np.uint32)
     normal = np.empty((len(rays), 3), dtype=np.float32)
     kernels.cast_with_planes(
-        scene.intersect8, scene.handle, rays, *NO_PLANES, distance, geometry, normal
+        scene.intersect8, scene.handle, rays, 0, len(rays), *NO_PLANES, distance, geometry, normal
     )
     return distance, geometry, normal
 
@@ -55,8 +55,8 @@ def test_a_ray_stops_at_its_far_limit():
     geometry = np.empty(2, np.uint32)
     normal = np.empty((2, 3), np.float32)
     kernels.cast_with_planes(
-        scene.intersect8, scene.handle, rays, plane, np.array([1], np.uint32), distance,
-        geometry, normal,
+        scene.intersect8, scene.handle, rays, 0, len(rays), plane, np.array([1], np.uint32),
+        distance, geometry, normal,
     )  # fmt: skip
     np.testing.assert_allclose(distance, [2.0, np.inf], rtol=1e-6)
     assert geometry.tolist() == [1, int(MISS)]

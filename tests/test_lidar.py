@@ -380,8 +380,8 @@ def test_planes_are_hit_exactly_from_the_front_and_within_their_half_sizes():
     scene = EmbreeScene()  # no triangles: the planes alone
     scene.commit()
     kernels.cast_with_planes(
-        scene.intersect8, scene.handle, rays, planes, np.array([7, 9], np.uint32), t_hit,
-        geometry, normals,
+        scene.intersect8, scene.handle, rays, 0, len(rays), planes, np.array([7, 9], np.uint32),
+        t_hit, geometry, normals,
     )  # fmt: skip
     np.testing.assert_allclose(t_hit, [2.0, 3.0, 2.0, np.inf, 1.25], rtol=1e-6)
     assert geometry.tolist() == [7, 9, 7, 0xFFFFFFFF, 9]

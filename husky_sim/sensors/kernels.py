@@ -64,7 +64,7 @@ def nearest_planes(
 
 
 @numba.njit(cache=True, nogil=True)
-def _cast_range(
+def cast_with_planes(
     function: int,
     scene: int,
     rays: np.ndarray,
@@ -76,9 +76,14 @@ def _cast_range(
     geometry: np.ndarray,
     normal: np.ndarray,
 ) -> None:
-    """Nearest hits of rays first .. last - 1, packet by packet: Embree within the nearest
-    plane's distance, else that plane. (The packet loop stays inside this function: a call per
-    packet that passes arrays cost 5 ms a sweep in reference counting.)"""
+    """Nearest hits of rays first .. last - 1 of rays float32 (N, 6) (origin, direction;
+    distances in units of its length) on an Embree scene (function: rtcIntersect8's address,
+    scene: its handle) and planes (rows of PLANE_ROW, ids plane_geometry): distance float32
+    (inf: none), geometry id uint32 (embree.MISS: none), unit normal float32 (zero: none).
+
+    Packet by packet, Embree's rays stop at the nearest plane; a ray Embree misses meets that
+    plane. (The packet loop stays inside this function: a call per packet that passes arrays
+    cost 5 ms a sweep in reference counting.)"""
     packet, words, valid = embree.aligned_packet()
     plane_distance = np.empty(last - first, dtype=np.float64)
     plane_row = np.empty(last - first, dtype=np.int64)
@@ -110,39 +115,21 @@ def _cast_range(
 
 
 @numba.njit(cache=True, nogil=True)
-def cast_with_planes(
-    function: int,
-    scene: int,
-    rays: np.ndarray,
-    planes: np.ndarray,
-    plane_geometry: np.ndarray,
-    distance: np.ndarray,
-    geometry: np.ndarray,
-    normal: np.ndarray,
-) -> None:
-    """Nearest hits of rays float32 (N, 6) (origin, direction; distances in units of its length)
-    on an Embree scene (function: rtcIntersect8's address, scene: its handle) and planes (rows
-    of PLANE_ROW, ids plane_geometry): distance float32 (inf: none), geometry id uint32
-    (embree.MISS: none), unit normal float32 (zero: none)."""
-    _cast_range(
-        function, scene, rays, 0, rays.shape[0], planes, plane_geometry, distance, geometry, normal
-    )
-
-
-@numba.njit(cache=True, nogil=True)
-def _fill_range(
+def fill_rays(
     rays: np.ndarray,
     first: int,
     last: int,
-    ring: np.ndarray,
-    column: np.ndarray,
     origins: np.ndarray,
     horizontal: np.ndarray,
     up: np.ndarray,
+    ring: np.ndarray,
+    column: np.ndarray,
     cos_altitude: np.ndarray,
     sin_altitude: np.ndarray,
 ) -> None:
-    """fill_rays for rays first .. last - 1."""
+    """Rays first .. last - 1 into rays (K, 6): ray k (of ring b = ring[k], column
+    j = column[k]) from origins[j] (or origins[0] when one) along
+    cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0])."""
     moving_origin = origins.shape[0] > 1
     moving_up = up.shape[0] > 1
     for k in range(first, last):
@@ -157,43 +144,30 @@ def _fill_range(
 
 
 @numba.njit(cache=True, nogil=True)
-def fill_rays(
-    rays: np.ndarray,
-    ring: np.ndarray,
-    column: np.ndarray,
-    origins: np.ndarray,
-    horizontal: np.ndarray,
-    up: np.ndarray,
-    cos_altitude: np.ndarray,
-    sin_altitude: np.ndarray,
-) -> None:
-    """Ray k (of ring b = ring[k], column j = column[k]) from origins[j] (or origins[0] when
-    one) along cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0]), into rays (K, 6)."""
-    _fill_range(
-        rays, 0, rays.shape[0], ring, column, origins, horizontal, up, cos_altitude, sin_altitude
-    )
-
-
-@numba.njit(cache=True, nogil=True)
-def _measure_range(
+def measure_ranges(
     distance: np.ndarray,
     first: int,
     last: int,
-    noise: np.ndarray,
     draws: np.ndarray,
     ray_id: np.ndarray,
+    noise: np.ndarray,
     resolution: np.float32,
     min_range: np.float32,
     max_range: np.float32,
     measured: np.ndarray,
 ) -> int:
-    """measure_ranges for rays first .. last - 1."""
+    """Measured range of rays first .. last - 1 into `measured` (NaN: no return); return how
+    many are returns.
+
+    Range: distance + noise[draws[ray_id]] (when draws is not empty; ray_id is each ray's index
+    in the full sweep, which picks its draw), quantised to `resolution` (0: none, half to even),
+    kept inside [min_range, max_range]."""
     noisy = draws.shape[0] > 0
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
     count = 0
     for k in range(first, last):
         d = distance[k]
-        if noisy:  # the draw of the ray's place in the full sweep
+        if noisy:
             d = d + noise[draws[ray_id[k]]]
         if resolution > 0:
             d = np.float32(np.rint(d * inverse)) * resolution
@@ -212,18 +186,18 @@ def trace_sweep(
     first: int,
     last: int,
     rays: np.ndarray,
-    ring: np.ndarray,
-    column: np.ndarray,
     origins: np.ndarray,
     horizontal: np.ndarray,
     up: np.ndarray,
+    ring: np.ndarray,
+    column: np.ndarray,
     cos_altitude: np.ndarray,
     sin_altitude: np.ndarray,
     planes: np.ndarray,
     plane_geometry: np.ndarray,
-    noise: np.ndarray,
     draws: np.ndarray,
     ray_id: np.ndarray,
+    noise: np.ndarray,
     resolution: np.float32,
     min_range: np.float32,
     max_range: np.float32,
@@ -232,44 +206,22 @@ def trace_sweep(
     normal: np.ndarray,
     measured: np.ndarray,
 ) -> int:
-    """Cast rays first .. last - 1 of a sweep (fill_rays' layout, into `rays`), meet them with
-    the scene (cast_with_planes) and measure their ranges (measure_ranges); return how many
-    are returns. One call per part of a sweep; parts may run on separate threads."""
+    """fill_rays, cast_with_planes and measure_ranges on rays first .. last - 1 of a sweep,
+    block by block; return how many are returns. One call per part of a sweep; parts may run on
+    separate threads."""
     count = 0
     for start in range(first, last, _BLOCK):  # blocks that stay in cache from pass to pass
         stop = min(start + _BLOCK, last)
-        _fill_range(
-            rays, start, stop, ring, column, origins, horizontal, up, cos_altitude, sin_altitude
+        fill_rays(
+            rays, start, stop, origins, horizontal, up, ring, column, cos_altitude, sin_altitude
         )
-        _cast_range(
+        cast_with_planes(
             function, scene, rays, start, stop, planes, plane_geometry, distance, geometry, normal
         )
-        count += _measure_range(
-            distance, start, stop, noise, draws, ray_id, resolution, min_range, max_range, measured
+        count += measure_ranges(
+            distance, start, stop, draws, ray_id, noise, resolution, min_range, max_range, measured
         )
     return count
-
-
-@numba.njit(cache=True, nogil=True)
-def measure_ranges(
-    distance: np.ndarray,
-    noise: np.ndarray,
-    draws: np.ndarray,
-    ray_id: np.ndarray,
-    resolution: np.float32,
-    min_range: np.float32,
-    max_range: np.float32,
-    measured: np.ndarray,
-) -> int:
-    """Measured range of every ray into `measured` (NaN: no return); return how many returns.
-
-    Range: distance + noise[draws[ray_id]] (when draws is not empty; ray_id is each ray's index
-    in the full sweep, which picks its draw), quantised to `resolution` (0: none, half to even),
-    kept inside [min_range, max_range]."""
-    return _measure_range(
-        distance, 0, distance.shape[0], noise, draws, ray_id, resolution, min_range, max_range,
-        measured,
-    )  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True)

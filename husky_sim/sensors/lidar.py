@@ -51,10 +51,6 @@ POINT_DTYPE = np.dtype(
     ]
 )
 
-# Parts of a sweep per raycaster thread (measured, obstacle course, 2 threads: 1 per thread
-# 14.9 ms a sweep, 2 per thread 15.5, 4 per thread 16.1; the halves cost the same within 2 %).
-_PARTS_PER_THREAD = 1
-
 # Near-infrared reflectivity per class (0..1), a rough stand-in for the OS1 reflectivity channel.
 _REFLECTIVITY: dict[str, float] = {
     "unknown": 0.3,
@@ -237,17 +233,40 @@ class Lidar:
         self._geometry = np.empty(len(ray), dtype=np.uint32)
         self._normal = np.empty((len(ray), 3), dtype=np.float32)
         self._measured = np.empty(len(ray), dtype=np.float32)
-        # Parts of a sweep cast on separate threads: contiguous runs of whole packets.
+        # One part of a sweep per raycaster thread, contiguous runs of whole packets (measured,
+        # obstacle course, 2 threads: 14.9 ms a sweep; 2 parts per thread 15.5, 4 per thread
+        # 16.1; the two halves cost the same within 2 %).
         packets = -(-len(ray) // 8)
-        bounds = np.linspace(0, packets, _PARTS_PER_THREAD * raycaster.threads + 1)
+        bounds = np.linspace(0, packets, raycaster.threads + 1)
         bounds = np.unique(np.minimum(8 * np.round(bounds).astype(np.int64), len(ray)))
         self._parts = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-        self._ray_fields = {  # per cast ray, fixed by the beam layout
+        fields = {  # per cast ray, fixed by the beam layout
             "ring": (ray // columns).astype(np.uint16),
             "column": (ray % columns).astype(np.uint16),
             "t": self.column_offsets_s[ray % columns],
             "local": np.ascontiguousarray(self.local_directions[:, ray]),
         }
+        # The fixed arguments of the kernels: fill_rays' beam layout, measure_ranges' range
+        # model, write_points' per-ray fields, labels and slope tables.
+        self._beams = (fields["ring"], fields["column"], self._cos_altitude, self._sin_altitude)
+        self._range_model = (
+            self._noise_table,
+            np.float32(config.range_resolution_m),
+            np.float32(config.min_range_m),
+            np.float32(config.max_range_m),
+        )
+        self._point_model = (
+            fields["local"],
+            fields["ring"],
+            fields["column"],
+            fields["t"],
+            self._class_of_geometry,
+            self._traversable_of_geometry,
+            raycaster.geom_of_geometry,
+            self.reflectivity,
+            self._min_slope_cosine,
+            *self._terrain,
+        )
 
     def sample(self, data: mujoco.MjData) -> PointCloud:
         """Cast one sweep at data.time (kinematics of `data` must be current). Not reentrant:
@@ -323,27 +342,18 @@ class Lidar:
     ) -> int:
         """Fill, cast and measure the cast rays part[0] .. part[1] - 1, and write their points
         from rows[part[0]] on; the count of points."""
-        config = self.config
-        fields = self._ray_fields
         scene = self.raycaster.scene
         measured = kernels.trace_sweep(
             scene.intersect8,
             scene.handle,
-            part[0],
-            part[1],
+            *part,
             self._rays,
-            fields["ring"],
-            fields["column"],
             *sweep,
-            self._cos_altitude,
-            self._sin_altitude,
+            *self._beams,
             *self.raycaster.planes,
-            self._noise_table,
             draws,
             self._cast,
-            np.float32(config.range_resolution_m),
-            np.float32(config.min_range_m),
-            np.float32(config.max_range_m),
+            *self._range_model,
             self._distance,
             self._geometry,
             self._normal,
@@ -360,36 +370,20 @@ class Lidar:
     ) -> int:
         """The sweep through mj_multiRay (one call per column's origin), its points written
         into rows; the count of points."""
-        config = self.config
-        fields = self._ray_fields
-        kernels.fill_rays(
-            self._rays,
-            fields["ring"],
-            fields["column"],
-            *sweep,
-            self._cos_altitude,
-            self._sin_altitude,
-        )
+        count = len(self._cast)
+        kernels.fill_rays(self._rays, 0, count, *sweep, *self._beams)
         hits = self.raycaster.cast_exact(data, self._rays[:, :3], self._rays[:, 3:])
         self._distance[:] = hits.distance
         self._geometry[:] = self.raycaster.geometry_of_geom[hits.geom_id]
         self._normal[:] = hits.normal
         measured = kernels.measure_ranges(
-            self._distance,
-            self._noise_table,
-            draws,
-            self._cast,
-            np.float32(config.range_resolution_m),
-            np.float32(config.min_range_m),
-            np.float32(config.max_range_m),
-            self._measured,
+            self._distance, 0, count, draws, self._cast, *self._range_model, self._measured
         )
-        return self._write((0, len(self._cast)), rows, measured)
+        return self._write((0, count), rows, measured)
 
     def _write(self, part: tuple[int, int], rows: np.ndarray, measured: int) -> int:
         """Points of the measured rays part[0] .. part[1] - 1 (kernels.write_points) from
         rows[part[0]] on; their count (`measured`, checked)."""
-        fixed = self._ray_fields
         first, last = part
         written = kernels.write_points(
             rows[first:last],
@@ -400,16 +394,7 @@ class Lidar:
             self._geometry,
             self._normal,
             self._rays,
-            fixed["local"],
-            fixed["ring"],
-            fixed["column"],
-            fixed["t"],
-            self._class_of_geometry,
-            self._traversable_of_geometry,
-            self.raycaster.geom_of_geometry,
-            self.reflectivity,
-            self._min_slope_cosine,
-            *self._terrain,
+            *self._point_model,
         )
         if written != measured:
             raise RuntimeError(f"LiDAR: {written} points written, {measured} measured")

@@ -160,7 +160,15 @@ class Raycaster:
         place: distance float32 (N,) (+inf for a miss), geometry ids uint32 (N,) (map them
         through `geom_of_geometry`; MISS for a miss) and unit normals float32 (N, 3)."""
         kernels.cast_with_planes(
-            self.scene.intersect8, self.scene.handle, rays, *self.planes, distance, geometry, normal
+            self.scene.intersect8,
+            self.scene.handle,
+            rays,
+            0,
+            len(rays),
+            *self.planes,
+            distance,
+            geometry,
+            normal,
         )
 
     def geom_ids(self, geometry_ids: np.ndarray) -> np.ndarray:
