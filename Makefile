@@ -6,7 +6,11 @@ STAMP := $(VENV)/.installed
 
 .PHONY: setup run test lint bench clean
 
-setup: $(STAMP)
+# System libraries first (scripts/system-deps.sh: installed when root, else the apt-get line
+# and exit 2), so that nothing fails later on a missing shared object.
+setup:
+	@bash scripts/system-deps.sh
+	@$(MAKE) --no-print-directory $(STAMP)
 
 # torch==2.13.0 first: on these machines it is a CPU wheel on local disk, and installing it before
 # the package keeps pip from resolving a multi-GB CUDA build. The package itself asks for torch>=2.2.

@@ -51,8 +51,10 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise InputError(f"{path}: malformed YAML{where}: {problem}") from None
-    if document is None:
-        document = {}
+    # An empty file is not "all defaults": a scenario that names nothing would run a default
+    # schedule and overwrite the outputs of a real one.
+    if document is None or document == {}:
+        raise InputError(f"{path}: empty file: expected a mapping of settings at the top level")
     if not isinstance(document, dict):
         raise InputError(f"{path}: expected a mapping at the top level, got {_show(document)}")
     return document

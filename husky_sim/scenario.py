@@ -13,12 +13,13 @@ from husky_sim.control.controllers import ControllerConfig
 from husky_sim.control.heading import HeadingConfig
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission_config import MissionConfig, NavigatorConfig
+from husky_sim.resources import worlds_dir
 from husky_sim.sensors.suite import SensorsConfig
 from husky_sim.sim.husky import DriveConfig
 from husky_sim.sim.simulation import SimulationConfig, StartPose
 from husky_sim.sim.world_config import WorldConfig, load_world, world_from_mapping
 
-WORLDS_DIR = Path(__file__).resolve().parents[1] / "worlds"
+WORLDS_DIR = worlds_dir()
 DEFAULT_SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"  # the headline
 
 

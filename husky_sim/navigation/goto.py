@@ -32,13 +32,14 @@ from husky_sim.planning.roadgraph import (
 from husky_sim.planning.routes import Route, interpolate_route
 from husky_sim.recording.map_plot import plot_map
 from husky_sim.recording.metrics import write_metrics
+from husky_sim.resources import worlds_dir
 from husky_sim.scenario import ScenarioConfig
 from husky_sim.sensors.lidar import LidarConfig
 from husky_sim.sensors.suite import SensorsConfig
 from husky_sim.sim.simulation import StartPose
 from husky_sim.sim.world_config import WorldConfig, load_world
 
-DEFAULT_WORLD = Path("worlds") / "campus" / "campus.yaml"
+DEFAULT_WORLD = worlds_dir() / "campus" / "campus.yaml"
 SAMPLING_DISTANCE_M = 2.0  # waypoint spacing along the planned path
 PRECISION_M = 0.5
 PLANNING_SPEED_M_S = 0.15  # for the time budget: the Lyapunov band averages ~0.2 m/s

@@ -26,8 +26,9 @@ import numpy as np
 from husky_sim.errors import InputError
 from husky_sim.perception.geometric import GeometricClassifier
 from husky_sim.perception.voxels import points_xyz
+from husky_sim.resources import assets_dir
 
-DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "assets" / "models" / "traversability.pt"
+DEFAULT_MODEL = assets_dir() / "models" / "traversability.pt"
 BACKENDS: tuple[str, ...] = ("cnn", "geometric", "ground_truth")
 
 

@@ -20,8 +20,9 @@ from husky_sim.planning.roadgraph import (
     write_path_csv,
 )
 from husky_sim.recording.map_plot import plot_map
+from husky_sim.resources import worlds_dir
 
-DEFAULT_OSM = Path("worlds") / "campus" / "campus.osm"
+DEFAULT_OSM = worlds_dir() / "campus" / "campus.osm"
 DEFAULT_OUT = Path("runs") / "plan"
 
 

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from husky_sim.config import constrained
+from husky_sim.resources import assets_dir
 from husky_sim.types import Twist
 
-HUSKY_DIR = Path(__file__).resolve().parents[2] / "assets" / "husky"
+HUSKY_DIR = assets_dir() / "husky"
 HUSKY_XML = HUSKY_DIR / "husky.xml"
 SCENE_XML = HUSKY_DIR / "scene.xml"
 
