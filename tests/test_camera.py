@@ -98,3 +98,45 @@ def test_without_a_usable_gl_the_error_names_the_packages():
         pytest.skip("GLFW found a display here")
     message = result.stdout.strip().splitlines()[-1]
     assert GL_PACKAGES in message and "MUJOCO_GL=glfw" in message
+
+
+def test_the_husky_wheels_are_visible():
+    """A camera 1 m beside the front left wheel, level with its axle: the tyre fills a disc
+    at the image centre (dark rubber) that, with the visual group hidden, shows the scene
+    behind it — the wheels' collision geoms (group 3) are never drawn."""
+    from husky_sim.sim.husky import SCENE_XML as HUSKY_SCENE_XML
+
+    spec = mujoco.MjSpec.from_file(str(HUSKY_SCENE_XML))
+    wheel_centre = np.array([0.256, 0.275, 0.1651])  # base frame = world at qpos0
+    distance, fovy = 1.0, 40.0
+    spec.worldbody.add_camera(
+        name="wheel_camera",
+        pos=wheel_centre + [0.0, distance, 0.0],
+        xyaxes=[-1.0, 0.0, 0.0, 0.0, 0.0, 1.0],  # looking along -y at the wheel's outer face
+        fovy=fovy,
+    )
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    width = height = 120
+    try:
+        camera = Camera(CameraConfig(camera="wheel_camera", width=width, height=height), model)
+    except GlUnavailableError as error:
+        pytest.skip(str(error))
+    with camera:
+        shown = camera.sample(data).data.astype(int)
+        hidden_visuals = mujoco.MjvOption()
+        hidden_visuals.geomgroup[2] = 0
+        camera.renderer.update_scene(data, camera=camera.camera_id, scene_option=hidden_visuals)
+        hidden = camera.renderer.render().astype(int)
+    # Pixel radius of the tyre's outer face (0.057 m nearer than the axle's centre).
+    face_distance = distance - 0.05715
+    radius_px = 0.1651 / (face_distance * np.tan(np.radians(fovy / 2))) * height / 2
+    rows, columns = np.mgrid[0:height, 0:width]
+    offset = np.hypot(rows + 0.5 - height / 2, columns + 0.5 - width / 2)
+    tyre = offset < 0.85 * radius_px
+    assert tyre.sum() > 1500  # ~48 px across
+    rubber = (shown.max(axis=-1) < 50) & (np.ptp(shown, axis=-1) < 8)  # dark and grey
+    assert rubber[tyre].mean() > 0.98
+    assert rubber[offset > 1.6 * radius_px].mean() < 0.35  # sky, floor and yellow chassis
+    assert (hidden[tyre].max(axis=-1) >= 50).mean() > 0.9  # without the tyre: the background

@@ -127,3 +127,80 @@ def test_scene_xml_steps_cleanly():
         data.ctrl[:] = rng.uniform(-6, 6, model.nu)
         mujoco.mj_step(model, data, nstep=10)
     assert data.warning.number.sum() == 0
+
+
+# Body masses (kg) and principal inertias (kg m^2) of world, base and the four wheels, as
+# compiled before the wheels got their visual twins: the twins must not change the physics.
+BODY_MASSES = [0.0, 62.752, 2.637, 2.637, 2.637, 2.637]
+WHEEL_INERTIA = [0.0160984274805, 0.028751748948, 0.0160984274805]
+BODY_INERTIAS = [[0.0, 0.0, 0.0], [0.98, 1.30, 0.59]] + [WHEEL_INERTIA] * 4
+WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_right_wheel")
+
+
+def test_wheels_have_massless_visual_twins_that_never_collide():
+    model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
+    np.testing.assert_allclose(model.body_mass, BODY_MASSES, rtol=1e-12)
+    np.testing.assert_allclose(model.body_inertia, BODY_INERTIAS, rtol=1e-9)
+    np.testing.assert_allclose(model.body_ipos[1], [0.0, 0.0, 0.24])
+    np.testing.assert_allclose(model.body_ipos[2:], 0.0)
+    for wheel in WHEELS:
+        collision, visual = model.geom(wheel), model.geom(f"{wheel}_visual")
+        assert visual.bodyid == collision.bodyid == model.body(wheel).id
+        assert (int(visual.group[0]), int(collision.group[0])) == (2, 3)
+        assert (int(visual.contype[0]), int(visual.conaffinity[0])) == (0, 0)
+        assert int(visual.type[0]) == mujoco.mjtGeom.mjGEOM_CYLINDER
+        np.testing.assert_allclose(visual.size[:2], [0.1651, 0.05715])
+        # the cylinder's axis is the axle (body y), like the hinge
+        axis = np.zeros(9)
+        mujoco.mju_quat2Mat(axis, visual.quat)
+        np.testing.assert_allclose(axis.reshape(3, 3)[:, 2], [0.0, 1.0, 0.0], atol=1e-12)
+    # Every robot geom a renderer shows (groups 0-2) has no contact; collisions are group 3.
+    robot = model.geom_bodyid > 0
+    shown = robot & (model.geom_group <= 2)
+    assert shown.sum() == 12  # 8 on the base, 4 tyres
+    assert not np.any(model.geom_contype[shown] | model.geom_conaffinity[shown])
+
+
+def test_visual_twins_leave_a_driven_run_unchanged():
+    """The same noisy drive with and without the wheels' visual geoms: identical states."""
+
+    def run(without_twins: bool) -> np.ndarray:
+        world = build_world(WorldConfig(size=(30.0, 30.0)))
+        if without_twins:
+            for wheel in WHEELS:
+                world.spec.delete(world.spec.geom(f"{wheel}_visual"))
+        sim = Simulation(world)
+        rng = np.random.default_rng(3)
+        states = []
+        for _ in range(20):  # 2 s
+            sim.step(Twist(*rng.uniform([-1.0, -2.0], [1.0, 2.0])))
+            states.append(np.concatenate([sim.data.qpos, sim.data.qvel]))
+        return np.array(states)
+
+    with_twins, without = run(False), run(True)
+    assert np.array_equal(with_twins, without)
+    assert np.abs(with_twins[-1, :2]).max() > 0.01  # it did move
+
+
+def test_visual_twins_leave_the_lidar_self_occlusion_mask_unchanged():
+    """The tyres sit below the OS1's -22.5 deg lowest beam: the rays the robot blocks (2.6 % of
+    1024 x 128) are the same with and without them."""
+    from husky_sim.sensors.lidar import Lidar, LidarConfig
+    from husky_sim.sensors.raycast import Raycaster
+
+    def mask(without_twins: bool) -> np.ndarray:
+        world = build_world(WorldConfig(size=(20.0, 20.0)))
+        if without_twins:
+            for wheel in WHEELS:
+                world.spec.delete(world.spec.geom(f"{wheel}_visual"))
+        model, semantics = world.compile()
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        raycaster = Raycaster.from_model(model, data, semantics, threads=1)
+        lidar = Lidar(LidarConfig(), model, semantics, np.random.default_rng(0), raycaster)
+        return lidar.self_occluded
+
+    with_twins, without = mask(False), mask(True)
+    assert with_twins.shape == (1024 * 128,)
+    assert np.array_equal(with_twins, without)
+    assert with_twins.mean() == pytest.approx(0.026, abs=0.002)

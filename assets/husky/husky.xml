@@ -9,6 +9,10 @@
       <geom condim="3" friction="1.0 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001"/>
       <default class="visual">
         <geom contype="0" conaffinity="0" group="2" mass="0" density="0"/>
+        <!-- What the camera and viewer show of a wheel: a tyre cylinder on the axle (y). -->
+        <default class="tyre">
+          <geom type="cylinder" size="0.1651 0.05715" zaxis="0 1 0" material="tyre_rubber"/>
+        </default>
       </default>
       <default class="collision">
         <geom group="3" density="0" mass="0"/>
@@ -25,6 +29,7 @@
     <material name="husky_yellow" rgba="0.98 0.78 0.05 1"/>
     <material name="husky_black" rgba="0.12 0.12 0.12 1"/>
     <material name="sensor_grey" rgba="0.35 0.35 0.38 1"/>
+    <material name="tyre_rubber" rgba="0.06 0.06 0.06 1" specular="0.1" shininess="0.1"/>
   </asset>
 
   <worldbody>
@@ -65,22 +70,28 @@
       <camera name="front_camera" pos="0.47 0 0.33" xyaxes="0 -1 0 0 0 1" fovy="60"/>
       <camera name="chase_camera" pos="-3.0 0 1.8" xyaxes="0 -1 0 0.45 0 0.89" fovy="60" mode="trackcom"/>
 
-      <!-- Wheels: wheelbase 0.512 m, track 0.55 m, radius 0.1651 m, width 0.1143 m. -->
+      <!-- Wheels: wheelbase 0.512 m, track 0.55 m, radius 0.1651 m, width 0.1143 m. Each has
+           its collision ellipsoid (group 3, all of the wheel's mass) and a massless tyre
+           cylinder of the same radius and width that only the renderers see (group 2). -->
       <body name="front_left_wheel" pos="0.256 0.275 0.1651">
         <joint name="front_left_wheel" class="wheel"/>
         <geom name="front_left_wheel" class="wheel"/>
+        <geom name="front_left_wheel_visual" class="tyre"/>
       </body>
       <body name="front_right_wheel" pos="0.256 -0.275 0.1651">
         <joint name="front_right_wheel" class="wheel"/>
         <geom name="front_right_wheel" class="wheel"/>
+        <geom name="front_right_wheel_visual" class="tyre"/>
       </body>
       <body name="rear_left_wheel" pos="-0.256 0.275 0.1651">
         <joint name="rear_left_wheel" class="wheel"/>
         <geom name="rear_left_wheel" class="wheel"/>
+        <geom name="rear_left_wheel_visual" class="tyre"/>
       </body>
       <body name="rear_right_wheel" pos="-0.256 -0.275 0.1651">
         <joint name="rear_right_wheel" class="wheel"/>
         <geom name="rear_right_wheel" class="wheel"/>
+        <geom name="rear_right_wheel_visual" class="tyre"/>
       </body>
     </body>
   </worldbody>

@@ -1,18 +1,24 @@
 """run.rrd: the world, the robot and its commands, logged with rerun.
 
 Entity paths follow the transform tree (STYLE.md): `world` (static, right-handed Z-up),
-`world/terrain`, `world/obstacles/<class>`, `world/husky` (pose each tick), `world/path/driven`,
-`plots/v_cmd`, `plots/w_cmd`. Timelines: `sim_time` (a duration) and `tick` (a sequence).
+`world/terrain`, `world/obstacles/<class>`, `world/husky` (pose each tick) with the robot's
+visual geoms static below it (`world/husky/<body>/<geom>`, in the base frame), `world/path/driven`,
+`world/plan/...`, `map/...` (geographic: route, roads, GNSS), `plots/xte`, `plots/v_cmd`,
+`plots/w_cmd`, `plots/imu/...`, `events` (the navigator's text log). Timelines: `sim_time` (a
+duration) and `tick` (a sequence). The file opens in the layout of `recording_blueprint`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
+from husky_sim.recording.robot_geometry import robot_shapes, shape_archetype
 from husky_sim.sim.semantics import CLASS_COLORS, CLASS_NAMES, CLASS_PALETTE, GeomSemantics
 
 GEOM = mujoco.mjtGeom
@@ -43,8 +49,10 @@ class RerunRecorder:
         self._stream = rr.RecordingStream(
             "husky-sim", recording_id=recording_id, send_properties=False
         )
+        self._cameras: list[str] = []
         if path is not None:
             self._stream.save(str(path))
+            rr.send_blueprint(recording_blueprint(), recording=self._stream)
         self._driven: list[tuple[float, float, float]] = []
         self._next_cloud = 0.0
         self._next_imu = 0.0
@@ -143,15 +151,13 @@ class RerunRecorder:
                 ),
                 static=True,
             )
-        self.log(
-            "world/husky/body",
-            rr.Boxes3D(
-                half_sizes=[[0.495, 0.335, 0.195]],
-                centers=[[0, 0, 0.2]],
-                colors=[CLASS_COLORS["robot"]],
-            ),
-            static=True,
-        )
+        self.log_robot(model, semantics)
+
+    def log_robot(self, model: mujoco.MjModel, semantics: GeomSemantics) -> None:
+        """The robot's visual geoms, static under world/husky/<body>/<geom> in the base frame
+        (the wheels fixed at their mount: a spinning tyre cylinder looks the same)."""
+        for shape in robot_shapes(model, semantics):
+            self.log(f"world/husky/{shape.entity_path}", shape_archetype(shape), static=True)
 
     def _log_surface(self, model: mujoco.MjModel, data: mujoco.MjData, geom_id: int, color) -> None:
         vertices, faces = surface_mesh(model, data, geom_id)
@@ -253,6 +259,10 @@ class RerunRecorder:
         elif name == "lidar":
             self.log_cloud(measurement)
         elif name == "camera":
+            if measurement.camera not in self._cameras:
+                # a camera's first frame: the layout gains a view of it
+                self._cameras.append(measurement.camera)
+                rr.send_blueprint(recording_blueprint(self._cameras), recording=self._stream)
             self.log(f"world/husky/{measurement.camera}", rr.Image(measurement.data))
 
     def wants_cloud(self, t: float) -> bool:
@@ -311,6 +321,39 @@ class RerunRecorder:
         self._series = {}
         self._stream.flush()
         self._stream.disconnect()
+
+
+def recording_blueprint(cameras: Sequence[str] = ()) -> rrb.Blueprint:
+    """The layout a run opens in: the 3D world and robot with the navigator's events below it;
+    the map (route, roads, GNSS fixes) over the time series: cross-track error, commanded v and
+    w, and the IMU in tabs. One 2D view per camera (images under world/husky/<camera>)."""
+    hidden_images = [f"- world/husky/{camera}" for camera in cameras]
+    world = rrb.Spatial3DView(name="World", origin="world", contents=["world/**", *hidden_images])
+    events = rrb.TextLogView(name="Navigator events", origin="events")
+    left = rrb.Vertical(world, events, row_shares=[4, 1])
+    if cameras:
+        images = [rrb.Spatial2DView(name=c, origin=f"world/husky/{c}") for c in cameras]
+        left = rrb.Vertical(world, rrb.Horizontal(events, *images), row_shares=[3, 2])
+    imu = rrb.Tabs(
+        rrb.TimeSeriesView(
+            name="IMU angular velocity (rad/s)", origin="plots/imu/angular_velocity"
+        ),
+        rrb.TimeSeriesView(
+            name="IMU linear acceleration (m/s²)", origin="plots/imu/linear_acceleration"
+        ),
+        rrb.TimeSeriesView(name="IMU yaw (rad)", origin="plots/imu/yaw"),
+    )
+    right = rrb.Vertical(
+        rrb.MapView(name="Map: route and GNSS", origin="map"),
+        rrb.TimeSeriesView(name="Cross-track error (m)", origin="plots/xte"),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="v command (m/s)", origin="plots/v_cmd"),
+            rrb.TimeSeriesView(name="w command (rad/s)", origin="plots/w_cmd"),
+        ),
+        imu,
+        row_shares=[3, 1, 1, 1],
+    )
+    return rrb.Blueprint(rrb.Horizontal(left, right, column_shares=[3, 2]), collapse_panels=False)
 
 
 def surface_mesh(
