@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
@@ -11,8 +13,8 @@ import pytest
 
 from husky_sim.config import from_mapping
 from husky_sim.errors import InputError
-from husky_sim.sensors.embree import EmbreeScene
 from husky_sim.sensors.lidar import Lidar, LidarConfig, PointCloud, to_world
+from husky_sim.sensors.ray_engines import build_engine
 from husky_sim.sensors.raycast import Raycaster
 from husky_sim.sim.semantics import CLASS_IDS, GeomSemantics
 
@@ -227,7 +229,8 @@ def test_the_cloud_does_not_depend_on_how_many_threads_cast_it(room):
     for threads in (1, 2, 3):
         raycaster = Raycaster.from_model(model, data, semantics, threads=threads)
         lidar = Lidar(FAST, model, semantics, np.random.default_rng(5), raycaster)
-        assert len(lidar._parts) == threads
+        # An engine that holds the GIL (the Open3D fallback) casts a sweep in one part.
+        assert len(lidar._parts) == (threads if raycaster.engine.releases_gil else 1)
         clouds.append(lidar.sample(data).points)
     for other in clouds[1:]:
         assert other.tobytes() == clouds[0].tobytes()
@@ -314,7 +317,7 @@ def primitives():
     return model, data, semantics, Raycaster.from_model(model, data, semantics)
 
 
-def test_embree_and_mj_multiray_agree_on_every_primitive(primitives):
+def test_scene_and_mj_multiray_agree_on_every_primitive(primitives):
     model, data, semantics, raycaster = primitives
     rng = np.random.default_rng(0)
     directions = rng.normal(size=(20000, 3))
@@ -345,7 +348,7 @@ def test_lidar_backends_agree(primitives):
     clouds = [
         Lidar(dataclasses.replace(config, backend=backend), model, semantics,
               np.random.default_rng(0), raycaster).sample(data)
-        for backend in ("embree", "mujoco")
+        for backend in ("scene", "mujoco")
     ]  # fmt: skip
     keys = [points["ring"].astype(np.int64) * 512 + points["column"] for points in
             (clouds[0].points, clouds[1].points)]  # fmt: skip
@@ -357,8 +360,6 @@ def test_lidar_backends_agree(primitives):
 
 
 def test_planes_are_hit_exactly_from_the_front_and_within_their_half_sizes():
-    from husky_sim.sensors import kernels
-
     # A plane at z = 1 facing up, 2 m x 4 m half sizes; and an unbounded one at z = 0.
     planes = np.array(
         [[0, 0, 1, 1, 0, 0, 0, 1, 0, 0, 0, 1, 2, 4], [0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0]],
@@ -377,12 +378,35 @@ def test_planes_are_hit_exactly_from_the_front_and_within_their_half_sizes():
     t_hit = np.empty(len(rays), dtype=np.float32)
     geometry = np.empty(len(rays), dtype=np.uint32)
     normals = np.empty((len(rays), 3), dtype=np.float32)
-    scene = EmbreeScene()  # no triangles: the planes alone
-    scene.commit()
-    kernels.cast_with_planes(
-        scene.intersect8, scene.handle, rays, 0, len(rays), planes, np.array([7, 9], np.uint32),
-        t_hit, geometry, normals,
-    )  # fmt: skip
+    engine = build_engine([])  # no triangles: the planes alone, on the engine in use
+    engine.cast(rays, planes, np.array([7, 9], np.uint32), t_hit, geometry, normals)
     np.testing.assert_allclose(t_hit, [2.0, 3.0, 2.0, np.inf, 1.25], rtol=1e-6)
     assert geometry.tolist() == [7, 9, 7, 0xFFFFFFFF, 9]
     np.testing.assert_allclose(normals[0], [0, 0, 1])
+
+
+def test_backend_embree_is_the_former_name_of_scene():
+    assert from_mapping(LidarConfig, {"backend": "embree"}).backend == "scene"
+    assert LidarConfig(backend="embree") == LidarConfig()
+    with pytest.raises(InputError, match="backend"):
+        from_mapping(LidarConfig, {"backend": "optix"})
+    with pytest.raises(InputError, match="backend"):
+        LidarConfig(backend="optix")
+
+
+def test_lidar_config_imports_without_the_ray_machinery():
+    """LidarConfig loads (for a fast CLI) without numba, scipy, mujoco or open3d."""
+    code = (
+        "import sys\n"
+        "from husky_sim.sensors.lidar_config import LidarConfig\n"
+        "LidarConfig(columns=512)\n"
+        "heavy = {'numba', 'scipy', 'mujoco', 'open3d'} & set(sys.modules)\n"
+        "print(sorted(heavy))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
+    )
+    assert result.stdout.strip() == "[]"
+    from husky_sim.sensors import lidar_config
+
+    assert LidarConfig is lidar_config.LidarConfig

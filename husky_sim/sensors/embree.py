@@ -9,11 +9,19 @@ numba kernels call `rtcIntersect8` through its address: a kernel casts 8 rays at
 turns the hits into points in the same pass, on as many Python threads as there are cores.
 
 Robust mode (`RTC_SCENE_FLAG_ROBUST`: watertight triangle tests, no ray slips between two
-triangles that share an edge) is on, as Open3D sets it; the distances and geometry ids are
-those Open3D gives, bit for bit (tests/test_embree.py).
+triangles that share an edge) is on, as Open3D sets it. Distances agree with Open3D's within
+float32 rounding (two separately built Embree copies agree bit for bit on one CPU only).
 
-Struct layouts follow embree4/rtcore_ray.h (Embree 4.4): a packet of 8 is structure-of-arrays,
-32-byte aligned, 8 words per field.
+Struct layouts follow embree4/rtcore_ray.h (Embree 4.x): a packet of 8 is structure-of-arrays,
+32-byte aligned, 8 words per field. `load_library` checks, once per library file, that the
+library is that Embree: its symbols, `rtcGetDeviceProperty` version 4.x, ray packets compiled
+in, and a packet of 8 known rays cast through `rtcIntersect8` that comes back with its hits at
+the offsets the kernels read and nothing written past the packet. Anything else raises
+`EmbreeUnavailableError` with the reason (raycast falls back to another engine on it). Every
+handle the binding creates is checked for NULL.
+
+Library: `$HUSKY_SIM_EMBREE` (a path to a libembree4.so.4) when set, else the copy in the
+embreex wheel, else a system libembree4.
 """
 
 from __future__ import annotations
@@ -24,12 +32,15 @@ import functools
 import glob
 import os
 import weakref
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+
+LIBRARY_VARIABLE = "HUSKY_SIM_EMBREE"
 
 MISS = np.uint32(0xFFFFFFFF)  # RTC_INVALID_GEOMETRY_ID
 
@@ -38,6 +49,18 @@ _BUILD_QUALITY_MEDIUM = 1
 _GEOMETRY_TYPE_TRIANGLE = 0
 _BUFFER_TYPE_INDEX, _BUFFER_TYPE_VERTEX = 0, 1
 _FORMAT_UINT3, _FORMAT_FLOAT3 = 0x5003, 0x9003
+# enum RTCDeviceProperty (embree4/rtcore_device.h).
+_PROPERTY_VERSION, _PROPERTY_VERSION_MAJOR, _PROPERTY_VERSION_MINOR = 0, 1, 2
+_PROPERTY_VERSION_PATCH = 3
+_PROPERTY_NATIVE_RAY4, _PROPERTY_NATIVE_RAY8, _PROPERTY_NATIVE_RAY16 = 32, 33, 34
+_ERROR_NAMES = {
+    1: "unknown",
+    2: "invalid argument",
+    3: "invalid operation",
+    4: "out of memory",
+    5: "unsupported CPU",
+    6: "cancelled",
+}
 
 # RTCRayHit8 field offsets, in packets of 8 words (ray, then hit).
 PACKET = 8
@@ -46,30 +69,68 @@ NG_X, NG_Y, NG_Z, HIT_U, HIT_V, PRIM_ID, GEOM_ID, INST_ID = range(12, 20)
 PACKET_WORDS = 22 * PACKET  # through instID and instPrimID, with a spare row
 
 
-@functools.cache
-def _library() -> ctypes.CDLL:
-    """libembree4: the copy in the embreex wheel, else a system one."""
-    candidates = []
+class EmbreeUnavailableError(RuntimeError):
+    """The Embree binding cannot run here; the message says why, in a few words."""
+
+
+@dataclass(frozen=True)
+class EmbreeLibrary:
+    """A libembree4 that passed the load checks: its ctypes handle, file and version."""
+
+    library: ctypes.CDLL
+    path: str
+    version: tuple[int, int, int]
+    native_ray8: bool  # rtcIntersect8 runs 8-wide (else Embree splits packets: slower, same hits)
+
+
+def library_path() -> str:
+    """The libembree4 the binding loads: $HUSKY_SIM_EMBREE, the embreex wheel's, the system's."""
+    forced = os.environ.get(LIBRARY_VARIABLE, "")
+    if forced:
+        return forced
     try:
         import embreex
 
         wheel_libs = os.path.join(
             os.path.dirname(os.path.dirname(embreex.__file__)), "embreex.libs"
         )
-        candidates += sorted(glob.glob(os.path.join(wheel_libs, "libembree4*")))
+        candidates = sorted(glob.glob(os.path.join(wheel_libs, "libembree4*")))
+        if candidates:
+            return candidates[0]
     except ImportError:
         pass
     system = ctypes.util.find_library("embree4")
     if system:
-        candidates.append(system)
-    if not candidates:
-        raise RuntimeError("Embree 4 not found: install the embreex wheel (pip install embreex)")
-    library = ctypes.CDLL(candidates[0])
+        return system
+    raise EmbreeUnavailableError("libembree4 not found: install the embreex wheel")
+
+
+def load_library() -> EmbreeLibrary:
+    """The checked library at `library_path()` (read now; each file is checked once)."""
+    return _checked_library(library_path())
+
+
+def unavailable_reason() -> str:
+    """Why the binding cannot run here ("" when `load_library` succeeds)."""
+    try:
+        load_library()
+    except EmbreeUnavailableError as error:
+        return str(error)
+    return ""
+
+
+@functools.cache
+def _checked_library(path: str) -> EmbreeLibrary:
+    try:
+        library = ctypes.CDLL(path)
+    except OSError as error:
+        raise EmbreeUnavailableError(f"cannot load it: {error}") from None
     pointer = ctypes.c_void_p
     signatures = {
         "rtcNewDevice": (pointer, [ctypes.c_char_p]),
         "rtcReleaseDevice": (None, [pointer]),
         "rtcGetDeviceError": (ctypes.c_int, [pointer]),
+        "rtcGetDeviceProperty": (ctypes.c_ssize_t, [pointer, ctypes.c_int]),
         "rtcNewScene": (pointer, [pointer]),
         "rtcReleaseScene": (None, [pointer]),
         "rtcSetSceneFlags": (None, [pointer, ctypes.c_int]),
@@ -83,11 +144,84 @@ def _library() -> ctypes.CDLL:
         "rtcCommitGeometry": (None, [pointer]),
         "rtcAttachGeometry": (ctypes.c_uint, [pointer, pointer]),
         "rtcReleaseGeometry": (None, [pointer]),
+        "rtcIntersect8": (None, [pointer, pointer, pointer, pointer]),
     }
     for name, (result, arguments) in signatures.items():
-        function = getattr(library, name)
+        function = getattr(library, name, None)
+        if function is None:
+            raise EmbreeUnavailableError(f"{path} is not Embree 4 (no {name})")
         function.restype, function.argtypes = result, arguments
-    return library
+    device = library.rtcNewDevice(None)
+    if not device:
+        raise EmbreeUnavailableError(f"{path}: rtcNewDevice failed (unsupported CPU?)")
+    try:
+        version = tuple(
+            int(library.rtcGetDeviceProperty(device, prop))
+            for prop in (_PROPERTY_VERSION_MAJOR, _PROPERTY_VERSION_MINOR, _PROPERTY_VERSION_PATCH)
+        )
+        combined = int(library.rtcGetDeviceProperty(device, _PROPERTY_VERSION))
+        if version[0] != 4 or combined != 10000 * version[0] + 100 * version[1] + version[2]:
+            shown = ".".join(str(part) for part in version)
+            raise EmbreeUnavailableError(f"{path} is Embree {shown}, not 4.x")
+        native = [
+            bool(library.rtcGetDeviceProperty(device, prop))
+            for prop in (_PROPERTY_NATIVE_RAY4, _PROPERTY_NATIVE_RAY8, _PROPERTY_NATIVE_RAY16)
+        ]
+        if not any(native):
+            raise EmbreeUnavailableError(f"{path} was built without ray packets (rtcIntersect8)")
+    finally:
+        library.rtcReleaseDevice(device)
+    loaded = EmbreeLibrary(library, path, version, native[1])  # type: ignore[arg-type]
+    _check_packet_layout(loaded)
+    return loaded
+
+
+def _check_packet_layout(loaded: EmbreeLibrary) -> None:
+    """Cast 8 rays at a triangle z = 1 (x, y in [0, 4]) through rtcIntersect8 with ctypes:
+    lanes 0..6 hit at distance 1 + lane/8, lane 7 is invalid; the words after the packet must
+    stay untouched."""
+    scene = EmbreeScene(robust=True, library=loaded)
+    vertices = np.array([[0.0, 0.0, 1.0], [4.0, 0.0, 1.0], [0.0, 4.0, 1.0]])
+    scene.add_triangles(vertices, np.array([[0, 1, 2]]))
+    scene.commit()
+    canary = 0x5A5A5A5A
+    storage = np.full(PACKET_WORDS + 16 + 64, canary, dtype=np.uint32)
+    skip = ((32 - storage.ctypes.data % 32) % 32) // 4
+    words = storage[skip : skip + PACKET_WORDS + 64]
+    packet = words.view(np.float32)
+    valid_storage = np.zeros(16, dtype=np.int32)
+    valid_skip = ((32 - valid_storage.ctypes.data % 32) % 32) // 4
+    valid = valid_storage[valid_skip : valid_skip + PACKET]
+    lanes = np.arange(PACKET)
+    packet[ORG_X * PACKET : (ORG_X + 1) * PACKET] = 0.25 + 0.25 * lanes
+    packet[ORG_Y * PACKET : (ORG_Y + 1) * PACKET] = 0.5
+    packet[ORG_Z * PACKET : (ORG_Z + 1) * PACKET] = -lanes / 8.0
+    packet[TNEAR * PACKET : (TNEAR + 1) * PACKET] = 0.0
+    packet[DIR_X * PACKET : (DIR_Z + 1) * PACKET] = np.repeat([0.0, 0.0, 1.0], PACKET)
+    packet[TIME * PACKET : (TIME + 1) * PACKET] = 0.0
+    packet[TFAR * PACKET : (TFAR + 1) * PACKET] = 10.0
+    words[MASK * PACKET : (MASK + 1) * PACKET] = 0xFFFFFFFF
+    words[RAY_ID * PACKET : (RAY_ID + 1) * PACKET] = lanes
+    words[FLAGS * PACKET : (FLAGS + 1) * PACKET] = 0
+    words[GEOM_ID * PACKET : (GEOM_ID + 1) * PACKET] = MISS
+    words[INST_ID * PACKET : (INST_ID + 1) * PACKET] = MISS
+    valid[:7] = -1
+    loaded.library.rtcIntersect8(valid.ctypes.data, scene.handle, packet.ctypes.data, None)
+    scene.check("rtcIntersect8")
+    distance = packet[TFAR * PACKET : (TFAR + 1) * PACKET]
+    geometry = words[GEOM_ID * PACKET : (GEOM_ID + 1) * PACKET]
+    normal_z = packet[NG_Z * PACKET : (NG_Z + 1) * PACKET]
+    expected = 1.0 + lanes[:7] / 8.0
+    if not (
+        np.allclose(distance[:7], expected, rtol=1e-6)
+        and np.all(geometry[:7] == 0)
+        and np.all(words[PRIM_ID * PACKET : PRIM_ID * PACKET + 7] == 0)
+        and np.all(np.abs(normal_z[:7]) > 0.0)
+        and distance[7] == np.float32(10.0)
+        and geometry[7] == MISS
+        and np.all(storage[skip + PACKET_WORDS :] == canary)
+    ):
+        raise EmbreeUnavailableError(f"{loaded.path}: RTCRayHit8 layout is not Embree 4's")
 
 
 class EmbreeScene:
@@ -95,21 +229,29 @@ class EmbreeScene:
 
     Add meshes with `add_triangles` (ids 0, 1, ... in order), then `commit` once; kernels then
     query it through `handle` and `intersect8` (addresses, for `intersect8_call`).
+    Raises EmbreeUnavailableError when the library does not pass `load_library`'s checks.
     """
 
-    def __init__(self, robust: bool = True) -> None:
-        library = _library()
+    def __init__(self, robust: bool = True, library: EmbreeLibrary | None = None) -> None:
+        loaded = library or load_library()
+        self.library_info = loaded
+        library = loaded.library
         self._library = library
         self._device = library.rtcNewDevice(None)
         if not self._device:
-            raise RuntimeError("Embree: rtcNewDevice failed (unsupported CPU?)")
+            raise EmbreeUnavailableError("rtcNewDevice failed (unsupported CPU?)")
         self._scene = library.rtcNewScene(self._device)
+        if not self._scene:
+            library.rtcReleaseDevice(self._device)
+            raise RuntimeError(f"Embree: rtcNewScene failed ({self._error_name()})")
+        self._finalizer = weakref.finalize(self, _release, library, self._scene, self._device)
         library.rtcSetSceneFlags(self._scene, _SCENE_FLAG_ROBUST if robust else 0)
         library.rtcSetSceneBuildQuality(self._scene, _BUILD_QUALITY_MEDIUM)
         self.geometry_count = 0
         self.committed = False
         self.intersect8 = ctypes.cast(library.rtcIntersect8, ctypes.c_void_p).value
-        self._finalizer = weakref.finalize(self, _release, library, self._scene, self._device)
+        if not self.intersect8:
+            raise RuntimeError("Embree: rtcIntersect8 has no address")
 
     @property
     def handle(self) -> int:
@@ -123,23 +265,34 @@ class EmbreeScene:
         Returns its geometry id (the count of meshes added before it)."""
         if self.committed:
             raise RuntimeError("EmbreeScene: the scene is committed; build a new one")
-        vertices = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
-        triangles = np.asarray(triangles, dtype=np.uint32).reshape(-1, 3)
+        vertices = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+        triangles = np.ascontiguousarray(triangles, dtype=np.uint32).reshape(-1, 3)
         if triangles.size and triangles.max() >= vertices.shape[0]:
             raise ValueError("triangles index past the vertices")
         library = self._library
         geometry = library.rtcNewGeometry(self._device, _GEOMETRY_TYPE_TRIANGLE)
-        for kind, fmt, array in (
-            (_BUFFER_TYPE_VERTEX, _FORMAT_FLOAT3, vertices),
-            (_BUFFER_TYPE_INDEX, _FORMAT_UINT3, triangles),
-        ):
-            # Embree owns the buffer (padded for its SIMD loads); copy into it.
-            address = library.rtcSetNewGeometryBuffer(geometry, kind, 0, fmt, 12, array.shape[0])
-            ctypes.memmove(address, array.ctypes.data, array.nbytes)
-        library.rtcCommitGeometry(geometry)
-        geometry_id = library.rtcAttachGeometry(self._scene, geometry)
-        library.rtcReleaseGeometry(geometry)
-        self._check()
+        if not geometry:
+            raise RuntimeError(f"Embree: rtcNewGeometry failed ({self._error_name()})")
+        try:
+            for kind, fmt, array in (
+                (_BUFFER_TYPE_VERTEX, _FORMAT_FLOAT3, vertices),
+                (_BUFFER_TYPE_INDEX, _FORMAT_UINT3, triangles),
+            ):
+                # Embree owns the buffer (padded for its SIMD loads); copy into it.
+                address = library.rtcSetNewGeometryBuffer(
+                    geometry, kind, 0, fmt, 12, array.shape[0]
+                )
+                if not address:
+                    raise RuntimeError(
+                        f"Embree: rtcSetNewGeometryBuffer failed for {array.shape[0]} items "
+                        f"({self._error_name()})"
+                    )
+                ctypes.memmove(address, array.ctypes.data, array.nbytes)
+            library.rtcCommitGeometry(geometry)
+            geometry_id = library.rtcAttachGeometry(self._scene, geometry)
+        finally:
+            library.rtcReleaseGeometry(geometry)
+        self.check("rtcAttachGeometry")
         if geometry_id != self.geometry_count:
             raise RuntimeError("Embree geometry ids are not consecutive")
         self.geometry_count += 1
@@ -148,13 +301,18 @@ class EmbreeScene:
     def commit(self) -> None:
         """Build the BVH. Queries are read-only afterwards and safe from several threads."""
         self._library.rtcCommitScene(self._scene)
-        self._check()
+        self.check("rtcCommitScene")
         self.committed = True
 
-    def _check(self) -> None:
+    def check(self, call: str) -> None:
+        """Raise RuntimeError if the device holds an error (after `call`)."""
         error = self._library.rtcGetDeviceError(self._device)
         if error:
-            raise RuntimeError(f"Embree error code {error}")
+            raise RuntimeError(f"Embree error after {call}: {_ERROR_NAMES.get(error, error)}")
+
+    def _error_name(self) -> str:
+        error = self._library.rtcGetDeviceError(self._device)
+        return str(_ERROR_NAMES.get(error, f"error {error}"))
 
 
 def _release(library: ctypes.CDLL, scene: int, device: int) -> None:

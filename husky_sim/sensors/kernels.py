@@ -6,7 +6,9 @@ the same arithmetic in numpy, in float32 where the LiDAR works in float32, whate
 
 The Embree kernels cast packets of 8 consecutive rays (rtcIntersect8, husky_sim.sensors.embree):
 within a column the rays share an origin and fan out by 0.35 deg, so a packet walks one path
-through the BVH. Planes are met exactly, before Embree, whose rays then stop at the plane.
+through the BVH. Planes are met exactly, before Embree, whose rays then stop at the plane; an
+engine that casts triangles only (the Open3D fallback, husky_sim.sensors.ray_engines) meets
+them after, with merge_planes, for the same hits.
 """
 
 from __future__ import annotations
@@ -112,6 +114,35 @@ def cast_with_planes(
                 hit_normal[1] = planes[row, 10]
                 hit_normal[2] = planes[row, 11]
             normal[i, 0], normal[i, 1], normal[i, 2] = hit_normal[0], hit_normal[1], hit_normal[2]
+
+
+@numba.njit(cache=True, nogil=True)
+def merge_planes(
+    rays: np.ndarray,
+    first: int,
+    last: int,
+    planes: np.ndarray,
+    plane_geometry: np.ndarray,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+) -> None:
+    """Rays first .. last - 1 whose nearest plane lies before their triangle hit (distance,
+    geometry, normal as a triangle-only engine filled them; misses inf) take the plane's hit:
+    the answer of cast_with_planes (a triangle at or before the plane keeps the hit), for
+    engines that cannot stop a ray at a per-ray far limit."""
+    if planes.shape[0] == 0:
+        return
+    plane_distance = np.empty(last - first, dtype=np.float64)
+    plane_row = np.empty(last - first, dtype=np.int64)
+    nearest_planes(rays, first, last, planes, plane_distance, plane_row)
+    for i in range(first, last):
+        row = plane_row[i - first]
+        if row < 0 or distance[i] <= np.float32(plane_distance[i - first]):
+            continue
+        distance[i] = plane_distance[i - first]
+        geometry[i] = plane_geometry[row]
+        normal[i, 0], normal[i, 1], normal[i, 2] = planes[row, 9], planes[row, 10], planes[row, 11]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -14,8 +14,13 @@ smear of a moving robot. `motion_distortion: false` casts every column from the 
 
 Self-occlusion: the robot never returns points, but its body still blocks the rays that meet
 it (the near blind zone around a real robot). The body is rigid about the sensor, so the set
-of blocked rays is computed once, from the robot geoms posed in the sensor frame; the geom
-that encloses the sensor (its own housing) is left out.
+of blocked rays is computed once, from the robot geoms posed in the sensor frame, on the
+raycaster's own ray engine; the geom that encloses the sensor (its own housing, found by the
+parity of surface crossings along the sensor axes) is left out.
+
+Backends (`LidarConfig.backend`, husky_sim.sensors.lidar_config): `scene` casts on the
+raycaster's ray engine (the direct Embree binding: kernels.trace_sweep, one part per core; the
+Open3D fallback: fill, cast, measure in one part), `mujoco` through mj_multiRay (the reference).
 """
 
 from __future__ import annotations
@@ -26,14 +31,16 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-import open3d as o3d
 from scipy import ndimage, special
 
-from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.sensors import kernels
+from husky_sim.sensors.lidar_config import LidarConfig
+from husky_sim.sensors.ray_engines import RayEngine, count_crossings, same_engine
 from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
+
+__all__ = ["POINT_DTYPE", "Lidar", "LidarConfig", "PointCloud", "to_world"]
 
 POINT_DTYPE = np.dtype(
     [
@@ -65,58 +72,6 @@ _REFLECTIVITY: dict[str, float] = {
     "box": 0.5,
     "robot": 0.5,
 }
-
-
-@dataclass(frozen=True)
-class LidarConfig:
-    """YAML section `lidar`. Angles are degrees in YAML, radians here."""
-
-    enabled: bool = constrained(True)
-    rate_hz: float = constrained(10.0, positive=True)  # 10 or 20 (OS1 modes)
-    latency_s: float = constrained(0.0, nonnegative=True)
-    site: str = constrained("lidar")
-    columns: int = constrained(1024, positive=True)  # 512, 1024 or 2048
-    beams: int = constrained(128, min=1, max=512)
-    vertical_fov: tuple[float, float] = constrained(
-        (math.radians(-22.5), math.radians(22.5)), unit="deg", min=-90.0, max=90.0
-    )
-    # Explicit beam altitude table (one per beam, any order); empty: uniform over vertical_fov.
-    beam_altitudes: tuple[float, ...] = constrained((), unit="deg", min=-90.0, max=90.0)
-    min_range_m: float = constrained(0.8, nonnegative=True)
-    max_range_m: float = constrained(120.0, positive=True)
-    range_noise_m: float = constrained(0.015, nonnegative=True)  # 1 sigma
-    range_resolution_m: float = constrained(0.012, nonnegative=True)  # 0: no quantisation
-    max_slope: float = constrained(math.radians(20.0), unit="deg", min=0.0, max=90.0)
-    # Terrain slope of the `traversable` label at robot scale: the heightfield smoothed with a
-    # Gaussian of this sigma (m) before its slope is taken; 0 takes each triangle's own slope.
-    slope_scale_m: float = constrained(0.3, nonnegative=True)
-    motion_distortion: bool = constrained(True)
-    backend: str = constrained("embree", choices=("embree", "mujoco"))
-
-    def __post_init__(self) -> None:
-        if self.rate_hz not in (10.0, 20.0):
-            raise InputError(f"rate_hz: expected 10 or 20 (OS1 modes), got {self.rate_hz:g}")
-        if self.columns not in (512, 1024, 2048):
-            raise InputError(f"columns: expected 512, 1024 or 2048, got {self.columns}")
-        if self.vertical_fov[0] >= self.vertical_fov[1]:
-            low, high = (math.degrees(angle) for angle in self.vertical_fov)
-            raise InputError(f"vertical_fov: expected [lower, upper], got [{low:g}, {high:g}]")
-        if self.beam_altitudes and len(self.beam_altitudes) != self.beams:
-            raise InputError(
-                f"beam_altitudes: expected {self.beams} angles (beams), "
-                f"got {len(self.beam_altitudes)}"
-            )
-        if self.max_range_m <= self.min_range_m:
-            raise InputError(
-                f"max_range_m: expected more than min_range_m ({self.min_range_m:g}), "
-                f"got {self.max_range_m:g}"
-            )
-
-    def altitudes(self) -> np.ndarray:
-        """Beam altitude angles (rad), ring 0 first (highest)."""
-        if self.beam_altitudes:
-            return np.sort(np.asarray(self.beam_altitudes, dtype=np.float64))[::-1].copy()
-        return np.linspace(self.vertical_fov[1], self.vertical_fov[0], self.beams)
 
 
 @dataclass(frozen=True)
@@ -218,7 +173,7 @@ class Lidar:
         self._traversable_of_geometry = semantics.traversable[geoms].astype(bool)
         self._terrain = _terrain_slope_table(model, raycaster, config)
         self.self_occluded = _self_occluded_rays(
-            model, semantics, self.site_id, self.local_directions
+            model, semantics, self.site_id, self.local_directions, raycaster.engine
         )
         self._ray_count = columns * beams
         # The rays cast: not blocked by the robot, column by column (firing order; Embree is
@@ -236,8 +191,10 @@ class Lidar:
         # One part of a sweep per raycaster thread, contiguous runs of whole packets (measured,
         # obstacle course, 2 threads: 14.9 ms a sweep; 2 parts per thread 15.5, 4 per thread
         # 16.1; the two halves cost the same within 2 %).
+        # An engine that holds the GIL (Open3D) casts the sweep in one part, on its own threads.
         packets = -(-len(ray) // 8)
-        bounds = np.linspace(0, packets, raycaster.threads + 1)
+        parts = raycaster.threads if raycaster.engine.releases_gil else 1
+        bounds = np.linspace(0, packets, parts + 1)
         bounds = np.unique(np.minimum(8 * np.round(bounds).astype(np.int64), len(ray)))
         self._parts = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         fields = {  # per cast ray, fixed by the beam layout
@@ -342,10 +299,12 @@ class Lidar:
     ) -> int:
         """Fill, cast and measure the cast rays part[0] .. part[1] - 1, and write their points
         from rows[part[0]] on; the count of points."""
-        scene = self.raycaster.scene
+        engine = self.raycaster.engine
+        if not engine.fused:
+            return self._trace_unfused(part, sweep, draws, rows)
         measured = kernels.trace_sweep(
-            scene.intersect8,
-            scene.handle,
+            engine.intersect8,
+            engine.handle,
             *part,
             self._rays,
             *sweep,
@@ -358,6 +317,28 @@ class Lidar:
             self._geometry,
             self._normal,
             self._measured,
+        )
+        return self._write(part, rows, measured)
+
+    def _trace_unfused(
+        self,
+        part: tuple[int, int],
+        sweep: tuple[np.ndarray, np.ndarray, np.ndarray],
+        draws: np.ndarray,
+        rows: np.ndarray,
+    ) -> int:
+        """_trace on an engine without compiled sweep kernels: fill, cast (Raycaster.cast_raw)
+        and measure the rays of the part, then write their points."""
+        first, last = part
+        kernels.fill_rays(self._rays, first, last, *sweep, *self._beams)
+        self.raycaster.cast_raw(
+            self._rays[first:last],
+            self._distance[first:last],
+            self._geometry[first:last],
+            self._normal[first:last],
+        )
+        measured = kernels.measure_ranges(
+            self._distance, first, last, draws, self._cast, *self._range_model, self._measured
         )
         return self._write(part, rows, measured)
 
@@ -454,33 +435,41 @@ def _terrain_slope_table(
 
 
 def _self_occluded_rays(
-    model: mujoco.MjModel, semantics: GeomSemantics, site_id: int, local_directions: np.ndarray
+    model: mujoco.MjModel,
+    semantics: GeomSemantics,
+    site_id: int,
+    local_directions: np.ndarray,
+    engine: RayEngine,
 ) -> np.ndarray:
-    """Bool per ray: the robot's body, posed in the sensor frame at qpos0, blocks the ray."""
+    """Bool per ray: the robot's body, posed in the sensor frame at qpos0, blocks the ray.
+
+    Cast on a scene of the robot geoms built on `engine`'s ray engine. A geom crossed an odd
+    number of times along at least two of the sensor's +x, +y, +z axes encloses the sensor (its
+    housing) and is left out."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     site_position = data.site_xpos[site_id]
     site_rotation = data.site_xmat[site_id].reshape(3, 3)
-    scene = o3d.t.geometry.RaycastingScene()
     axes = np.hstack((np.zeros((3, 3)), np.eye(3))).astype(np.float32)
-    empty = True
+    meshes = []
     for geom_id in np.flatnonzero(semantics.is_robot):
         vertices, triangles = tessellate_geom(model, int(geom_id), 0.003, 10.0)
         if triangles.shape[0] == 0:
             continue
         world = vertices @ data.geom_xmat[geom_id].reshape(3, 3).T + data.geom_xpos[geom_id]
-        local = o3d.core.Tensor(((world - site_position) @ site_rotation).astype(np.float32))
-        faces = o3d.core.Tensor(triangles.astype(np.uint32))
-        # Odd crossings along the axes: the sensor sits inside this geom (its housing).
-        alone = o3d.t.geometry.RaycastingScene()
-        alone.add_triangles(local, faces)
-        crossings = alone.count_intersections(o3d.core.Tensor(axes)).numpy()
+        local = ((world - site_position) @ site_rotation).astype(np.float32)
+        crossings = count_crossings(same_engine(engine, [(local, triangles)]), axes)
         if np.sum(crossings % 2) >= 2:
             continue
-        scene.add_triangles(local, faces)
-        empty = False
-    if empty:
+        meshes.append((local, triangles))
+    if not meshes:
         return np.zeros(local_directions.shape[1], dtype=bool)
-    rays = np.hstack((np.zeros_like(local_directions.T), local_directions.T))
-    hits = scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32)))
-    return np.isfinite(hits["t_hit"].numpy())
+    rays = np.ascontiguousarray(
+        np.hstack((np.zeros_like(local_directions.T), local_directions.T)), dtype=np.float32
+    )
+    distance = np.empty(len(rays), dtype=np.float32)
+    geometry = np.empty(len(rays), dtype=np.uint32)
+    normal = np.empty((len(rays), 3), dtype=np.float32)
+    no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+    same_engine(engine, meshes).cast(rays, *no_planes, distance, geometry, normal)
+    return np.isfinite(distance)

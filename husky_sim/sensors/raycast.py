@@ -1,20 +1,22 @@
-"""Ray casting against a compiled world: an Embree scene, with MuJoCo as the exact check.
+"""Ray casting against a compiled world: a ray-engine scene, with MuJoCo as the exact check.
 
 `Raycaster.from_model` tessellates every geom the robot does not own (heightfields, boxes,
-cylinders, capsules, spheres, ellipsoids and meshes) into one Embree scene
-(husky_sim.sensors.embree), once per world, at the geom poses of the given `MjData`; planes are
-intersected exactly (kernels.nearest_plane, one-sided and unbounded at size 0 as in MuJoCo)
-and Embree's rays stop at them: a world-sized quad made the Embree cast ~15 % slower, tiles of
-it slower still (measured, obstacle_course). Curved primitives are tessellated so that the
-surface lies within `tolerance_m` of MuJoCo's exact primitive (a few millimetres by default,
-well inside the 2 cm the LiDAR needs). `cast` answers a batch of rays; `cast_exact` answers the
-same rays with `mujoco.mj_multiRay` on live geom poses (slow on heightfields, kept as the
-reference). Both skip the same geoms: the robot's (by semantic class) and those MuJoCo's own ray
-caster ignores (fully transparent ones).
+cylinders, capsules, spheres, ellipsoids and meshes) into one triangle scene, once per world,
+at the geom poses of the given `MjData`, on a ray engine (husky_sim.sensors.ray_engines: the
+direct Embree binding, or Open3D's ray caster where that cannot load; `engine_name` says
+which); planes are intersected exactly (kernels.nearest_planes, one-sided and unbounded at
+size 0 as in MuJoCo) and Embree's rays stop at them: a world-sized quad made the Embree cast
+~15 % slower, tiles of it slower still (measured, obstacle_course). Curved primitives are
+tessellated so that the surface lies within `tolerance_m` of MuJoCo's exact primitive (a few
+millimetres by default, well inside the 2 cm the LiDAR needs). `cast` answers a batch of
+rays; `cast_exact` answers the same rays with `mujoco.mj_multiRay` on live geom poses (slow on
+heightfields, kept as the reference). Both skip the same geoms: the robot's (by semantic class)
+and those MuJoCo's own ray caster ignores (fully transparent ones). The engine is chosen when
+the scene is built ($HUSKY_SIM_RAY_ENGINE, or the `engine` argument; see ray_engines).
 
 The scene is static: geoms of moving non-robot bodies stay where they were at construction.
 All positions are metres in the world frame. `map` runs work on the raycaster's threads (one per
-core): the compiled ray loops release the GIL.
+core): the compiled ray loops of the Embree engine release the GIL.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ import mujoco
 import numpy as np
 
 from husky_sim.sensors import kernels
-from husky_sim.sensors.embree import MISS, EmbreeScene
+from husky_sim.sensors.embree import MISS
+from husky_sim.sensors.ray_engines import RayEngine, build_engine
 from husky_sim.sim.semantics import GeomSemantics
 
 Item = TypeVar("Item")
@@ -57,7 +60,7 @@ class Raycaster:
     def __init__(
         self,
         model: mujoco.MjModel,
-        scene: EmbreeScene,
+        engine: RayEngine,
         geom_of_geometry: np.ndarray,
         included: np.ndarray,
         triangle_count: int,
@@ -65,14 +68,14 @@ class Raycaster:
         planes: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self.model = model
-        self.scene = scene
+        self.engine = engine  # the committed scene (ray_engines.EmbreeEngine or Open3dEngine)
         self.geom_of_geometry = geom_of_geometry  # int32, geometry id -> geom id
         self.included = included  # bool (ngeom,), geoms present in the scene
         self.triangle_count = triangle_count
         # Worker threads of `map` (0: one per core this process may use).
         self.threads = threads if threads > 0 else len(os.sched_getaffinity(0))
         self._pool: ThreadPoolExecutor | None = None
-        # Exact planes: kernels.nearest_plane rows and their geometry ids (after Embree's).
+        # Exact planes: kernels.nearest_planes rows and their geometry ids (after the meshes').
         self.planes = planes or (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
         # geom id -> geometry id; the extra last entry (reached by geom -1) is a miss.
         self.geometry_of_geom = np.full(model.ngeom + 1, MISS, dtype=np.uint32)
@@ -90,12 +93,15 @@ class Raycaster:
         geom_groups: tuple[int, ...] | None = None,
         tolerance_m: float = 0.003,
         threads: int = 0,
+        engine: str | None = None,
     ) -> Raycaster:
         """Build the scene from the geoms of `model` at the poses of `data` (its qpos and mocap).
 
         geom_groups: only geoms of these MuJoCo groups (all groups when None).
         tolerance_m: largest gap between a tessellated curved surface and the exact primitive.
         threads: worker threads of `map` (0: one per core).
+        engine: "embree", "open3d" or "auto" (ray_engines.build_engine; None: the environment's
+            $HUSKY_SIM_RAY_ENGINE, read now).
         """
         if semantics.class_id.shape[0] != model.ngeom:
             raise ValueError(
@@ -108,7 +114,7 @@ class Raycaster:
         posed.mocap_pos[:] = data.mocap_pos
         posed.mocap_quat[:] = data.mocap_quat
         mujoco.mj_kinematics(model, posed)
-        scene = EmbreeScene()
+        meshes: list[tuple[np.ndarray, np.ndarray]] = []
         geom_of_geometry: list[int] = []
         planes: list[tuple[int, np.ndarray]] = []
         triangle_count = 0
@@ -121,11 +127,11 @@ class Raycaster:
             if triangles.shape[0] == 0:
                 included[geom_id] = False
                 continue
-            scene.add_triangles(vertices @ rotation.T + posed.geom_xpos[geom_id], triangles)
+            meshes.append((vertices @ rotation.T + posed.geom_xpos[geom_id], triangles))
             geom_of_geometry.append(int(geom_id))
             triangle_count += int(triangles.shape[0])
-        scene.commit()
-        # Planes are intersected exactly, under the ids that follow Embree's.
+        scene = build_engine(meshes, engine)
+        # Planes are intersected exactly, under the ids that follow the meshes'.
         plane_rows = np.zeros((len(planes), kernels.PLANE_ROW))
         plane_ids = np.arange(len(geom_of_geometry), len(geom_of_geometry) + len(planes))
         for row, (geom_id, plane) in enumerate(planes):
@@ -141,11 +147,16 @@ class Raycaster:
             (plane_rows, plane_ids.astype(np.uint32)),
         )
 
+    @property
+    def engine_name(self) -> str:
+        """The ray engine in use: "embree" (direct binding) or "open3d" (fallback)."""
+        return self.engine.name
+
     def map(self, function: Callable[[Item], Result], items: Iterable[Item]) -> list[Result]:
         """function over items, results in order: the last item on the calling thread, the
         others on `threads - 1` worker threads (one item per thread is the fastest split)."""
         items = list(items)
-        if self.threads == 1 or len(items) < 2:
+        if self.threads == 1 or len(items) < 2 or not self.engine.releases_gil:
             return [function(item) for item in items]
         if self._pool is None:
             self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="raycaster")
@@ -159,17 +170,7 @@ class Raycaster:
         """Nearest hits of rays float32 (N, 6) (origin, direction; world frame, contiguous), in
         place: distance float32 (N,) (+inf for a miss), geometry ids uint32 (N,) (map them
         through `geom_of_geometry`; MISS for a miss) and unit normals float32 (N, 3)."""
-        kernels.cast_with_planes(
-            self.scene.intersect8,
-            self.scene.handle,
-            rays,
-            0,
-            len(rays),
-            *self.planes,
-            distance,
-            geometry,
-            normal,
-        )
+        self.engine.cast(rays, *self.planes, distance, geometry, normal)
 
     def geom_ids(self, geometry_ids: np.ndarray) -> np.ndarray:
         """MuJoCo geom ids (int32, -1 for a miss) of raw geometry ids."""
@@ -177,7 +178,8 @@ class Raycaster:
         return self._geom_lookup[np.minimum(geometry_ids, last)]
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
-        """Nearest hits of rays origins (N, 3) + t * directions (N, 3), world frame, via Embree."""
+        """Nearest hits of rays origins (N, 3) + t * directions (N, 3), world frame, via the
+        ray engine."""
         origins, directions = _check_rays(origins, directions)
         count = origins.shape[0]
         rays = np.empty((count, 6), dtype=np.float32)
@@ -278,7 +280,7 @@ def _included_geoms(
         included &= ~semantics.is_robot
     if geom_groups is not None:
         included &= np.isin(model.geom_group, geom_groups)
-    # mj_ray ignores fully transparent geoms; the Embree scene does the same so both agree.
+    # mj_ray ignores fully transparent geoms; the scene does the same so both agree.
     alpha = model.geom_rgba[:, 3].copy()
     material = model.geom_matid
     has_material = material >= 0

@@ -11,25 +11,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from husky_sim.sensors.camera import Camera, CameraConfig
-from husky_sim.sensors.gnss import Gnss, GnssConfig
-from husky_sim.sensors.imu import Imu, ImuConfig
-from husky_sim.sensors.lidar import Lidar, LidarConfig
+from husky_sim.sensors.camera import Camera
+from husky_sim.sensors.gnss import Gnss
+from husky_sim.sensors.imu import Imu
+from husky_sim.sensors.lidar import Lidar
 from husky_sim.sensors.raycast import Raycaster
+from husky_sim.sensors.sensors_config import SensorsConfig  # re-exported
 from husky_sim.sim.simulation import Simulation
 
 # Child-seed index per sensor: adding a sensor never changes another sensor's noise.
 _STREAMS = {"gnss": 1, "imu": 2, "lidar": 3, "camera": 4}
-
-
-@dataclass(frozen=True)
-class SensorsConfig:
-    """YAML section `sensors`: GNSS 10 Hz, IMU 100 Hz and LiDAR 10 Hz on; camera off."""
-
-    gnss: GnssConfig = GnssConfig()
-    imu: ImuConfig = ImuConfig()
-    lidar: LidarConfig = LidarConfig()
-    camera: CameraConfig = CameraConfig()
 
 
 @dataclass

@@ -1,0 +1,223 @@
+"""Ray engines: nearest hits on a static triangle scene plus exact planes, behind one interface.
+
+Two engines answer the same query (`cast`: rays float32 (N, 6), origin and direction, world
+frame; distance in units of the direction's length, geometry id in the order the meshes were
+given, planes after them, unit normal):
+
+- `embree` (EmbreeEngine): the direct binding of husky_sim.sensors.embree, called from numba
+  kernels that release the GIL. The LiDAR fuses its whole sweep into those kernels
+  (`fused`), one part per core.
+- `open3d` (Open3dEngine): Open3D's `RaycastingScene` over the same triangles, the fallback
+  where the direct binding cannot load (another OS or architecture, a missing or different
+  libembree4). Open3D is imported only when this engine is built. It holds the GIL for a cast
+  but spreads each cast over the cores itself. Planes are met exactly by the same kernel
+  (kernels.nearest_planes) after Open3D's cast (kernels.merge_planes).
+
+Both run Embree in robust mode over the same float32 triangles: distances agree within float32
+rounding (~1e-6 m), geometry ids everywhere but at grazing hits (a ray through a shared edge or
+a silhouette may meet either side).
+
+The engine is chosen when a scene is built (`build_engine`), never cached at import:
+`$HUSKY_SIM_RAY_ENGINE` = `embree` (the binding, no fallback: an error if it cannot load),
+`open3d`, or unset / `auto` (embree, falling back to open3d with one
+RayEngineFallbackWarning naming the reason). `$HUSKY_SIM_EMBREE` points the binding at
+another libembree4.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from husky_sim.errors import InputError
+from husky_sim.sensors import kernels
+from husky_sim.sensors.embree import MISS, EmbreeScene, EmbreeUnavailableError
+
+ENGINE_VARIABLE = "HUSKY_SIM_RAY_ENGINE"
+ENGINES = ("embree", "open3d")
+
+# Meshes of a scene: (vertices (V, 3) m, triangles (T, 3) vertex indices), geometry ids in order.
+Meshes = Sequence[tuple[np.ndarray, np.ndarray]]
+
+
+class RayEngineFallbackWarning(UserWarning):
+    """The Embree binding could not load; Open3D's ray caster is used instead."""
+
+
+class RayEngine(Protocol):
+    """A committed scene of triangle meshes that answers nearest-hit queries."""
+
+    name: str  # "embree" or "open3d"
+    releases_gil: bool  # casts on several threads at once run in parallel
+    fused: bool  # offers `intersect8` and `handle` to the compiled sweep kernels
+
+    def cast(
+        self,
+        rays: np.ndarray,
+        planes: np.ndarray,
+        plane_geometry: np.ndarray,
+        distance: np.ndarray,
+        geometry: np.ndarray,
+        normal: np.ndarray,
+    ) -> None:
+        """Nearest hits of rays float32 (N, 6) on the meshes and the planes (kernels.PLANE_ROW
+        rows, ids plane_geometry), in place: distance float32 (N,) (inf: none), geometry id
+        uint32 (N,) (MISS: none), unit normal float32 (N, 3) (zero: none)."""
+        ...
+
+
+class EmbreeEngine:
+    """The direct Embree binding (husky_sim.sensors.embree). Raises EmbreeUnavailableError
+    when the library does not load or fails its checks."""
+
+    name = "embree"
+    releases_gil = True
+    fused = True
+
+    def __init__(self, meshes: Meshes) -> None:
+        self.scene = EmbreeScene()
+        for vertices, triangles in meshes:
+            self.scene.add_triangles(vertices, triangles)
+        self.scene.commit()
+        self.intersect8 = self.scene.intersect8  # rtcIntersect8's address, for kernels
+        self.handle = self.scene.handle  # the RTCScene, for kernels
+
+    def cast(
+        self,
+        rays: np.ndarray,
+        planes: np.ndarray,
+        plane_geometry: np.ndarray,
+        distance: np.ndarray,
+        geometry: np.ndarray,
+        normal: np.ndarray,
+    ) -> None:
+        """See RayEngine.cast (kernels.cast_with_planes; rays contiguous)."""
+        kernels.cast_with_planes(
+            self.intersect8,
+            self.handle,
+            rays,
+            0,
+            len(rays),
+            planes,
+            plane_geometry,
+            distance,
+            geometry,
+            normal,
+        )
+
+
+class Open3dEngine:
+    """Open3D's RaycastingScene over the same triangles (imported here, only when used)."""
+
+    name = "open3d"
+    releases_gil = False
+    fused = False
+
+    def __init__(self, meshes: Meshes) -> None:
+        import open3d as o3d
+
+        self._tensor = o3d.core.Tensor
+        self.scene = o3d.t.geometry.RaycastingScene()
+        for expected, (vertices, triangles) in enumerate(meshes):
+            geometry_id = self.scene.add_triangles(
+                self._tensor(np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)),
+                self._tensor(np.ascontiguousarray(triangles, dtype=np.uint32).reshape(-1, 3)),
+            )
+            if geometry_id != expected:
+                raise RuntimeError("Open3D geometry ids are not consecutive")
+
+    def cast(
+        self,
+        rays: np.ndarray,
+        planes: np.ndarray,
+        plane_geometry: np.ndarray,
+        distance: np.ndarray,
+        geometry: np.ndarray,
+        normal: np.ndarray,
+    ) -> None:
+        """See RayEngine.cast (Open3D's cast_rays, then kernels.merge_planes)."""
+        rays = np.ascontiguousarray(rays, dtype=np.float32)
+        if len(rays):
+            hits = self.scene.cast_rays(self._tensor(rays))
+            distance[:] = hits["t_hit"].numpy()
+            geometry[:] = hits["geometry_ids"].numpy()
+            normal[:] = hits["primitive_normals"].numpy()
+            normal[geometry == MISS] = 0.0
+        kernels.merge_planes(rays, 0, len(rays), planes, plane_geometry, distance, geometry, normal)
+
+
+def requested_engine() -> str:
+    """$HUSKY_SIM_RAY_ENGINE, read now: "embree", "open3d" or "auto" (unset or empty)."""
+    value = os.environ.get(ENGINE_VARIABLE, "").strip().lower() or "auto"
+    if value not in (*ENGINES, "auto"):
+        raise InputError(f"{ENGINE_VARIABLE}: expected embree, open3d or auto, got {value!r}")
+    return value
+
+
+def build_engine(meshes: Meshes, name: str | None = None) -> RayEngine:
+    """A committed scene of `meshes` on engine `name` ("embree", "open3d", "auto"; None: the
+    environment's, requested_engine). "auto" tries Embree and falls back to Open3D with one
+    RayEngineFallbackWarning; "embree" raises EmbreeUnavailableError instead."""
+    choice = requested_engine() if name is None else name
+    if choice not in (*ENGINES, "auto"):
+        raise ValueError(f"ray engine: expected embree, open3d or auto, got {choice!r}")
+    if choice == "open3d":
+        return Open3dEngine(meshes)
+    try:
+        return EmbreeEngine(meshes)
+    except EmbreeUnavailableError as error:
+        if choice == "embree":
+            raise
+        reason = str(error)
+    try:
+        engine = Open3dEngine(meshes)
+    except ImportError as error:
+        raise EmbreeUnavailableError(
+            f"Embree binding unavailable ({reason}) and Open3D cannot load ({error})"
+        ) from None
+    # One line (no source line under it), once per reason and process, as warnings.warn
+    # would keep it (the module's __warningregistry__).
+    warnings.warn_explicit(
+        f"husky-sim: Embree binding unavailable ({reason}); using Open3D's ray caster",
+        RayEngineFallbackWarning,
+        filename=__file__,
+        lineno=0,
+        module=__name__,
+        registry=globals().setdefault("__warningregistry__", {}),
+    )
+    return engine
+
+
+def same_engine(engine: RayEngine, meshes: Meshes) -> RayEngine:
+    """A new scene of `meshes` on the engine `engine` runs on (no new choice, no warning)."""
+    return build_engine(meshes, engine.name)
+
+
+def count_crossings(
+    engine: RayEngine, rays: np.ndarray, step_m: float = 1e-5, max_crossings: int = 1024
+) -> np.ndarray:
+    """How many surfaces of the scene each ray float32 (N, 6) (unit directions) crosses, int64
+    (N,): cast, restart `step_m` past the hit, until every ray misses. A ray through a shared
+    edge or vertex counts one crossing there; odd counts put the origin inside a closed mesh."""
+    rays = np.array(rays, dtype=np.float32).reshape(-1, 6)
+    count = np.zeros(len(rays), dtype=np.int64)
+    no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+    active = np.arange(len(rays))
+    for _ in range(max_crossings):
+        if active.size == 0:
+            return count
+        current = np.ascontiguousarray(rays[active])
+        distance = np.empty(len(active), dtype=np.float32)
+        geometry = np.empty(len(active), dtype=np.uint32)
+        normal = np.empty((len(active), 3), dtype=np.float32)
+        engine.cast(current, *no_planes, distance, geometry, normal)
+        hit = geometry != MISS
+        active = active[hit]
+        count[active] += 1
+        advance = (distance[hit] + np.float32(step_m))[:, None]
+        rays[active, :3] = current[hit, :3] + advance * current[hit, 3:]
+    raise RuntimeError(f"count_crossings: a ray crossed more than {max_crossings} surfaces")
