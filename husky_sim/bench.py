@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from husky_sim.progress import progress_bar
 from husky_sim.scenario import WORLDS_DIR
 from husky_sim.sensors.lidar import Lidar, LidarConfig
 from husky_sim.sensors.raycast import Raycaster
@@ -152,24 +153,33 @@ def replan_figures(repeats: int) -> dict[str, float]:
 
 
 def run_benchmarks(repeats: int = 5) -> dict[str, float | int | None]:
-    """All figures, keyed as DESIGN.md and the issues name them."""
+    """All figures, keyed as DESIGN.md and the issues name them. On a terminal, a bar of
+    figure groups done / total on stderr (husky_sim.progress; never in logs)."""
     figures: dict[str, float | int | None] = {}
+    bar = progress_bar(total=8, desc="bench", unit="figure")
     rtf, obstacles = physics_rtf(repeats)
     figures["physics_rtf"] = round(rtf, 1)
     figures["obstacles"] = obstacles
+    bar.update()
     for columns in (512, 1024, 2048):
         figures[f"lidar_scan_ms_{columns}"] = round(lidar_scan_ms(columns, repeats), 2)
+        bar.update()
     figures["lidar_scan_ms"] = figures["lidar_scan_ms_1024"]
     reference = mujoco_lidar_scan_ms(1024, repeats)
     figures["mujoco_lidar_scan_ms"] = None if reference is None else round(reference, 1)
     figures["lidar_vs_mujoco_lidar_ratio"] = (
         None if reference is None else round(reference / figures["lidar_scan_ms_1024"], 1)
     )
+    bar.update()
     no_lidar = SensorsConfig(lidar=replace(LidarConfig(), enabled=False))
     gnss_imu = sensors_rtf(no_lidar, repeats)
     figures["gnss_imu_rtf"] = round(gnss_imu, 1)
     figures["gnss_imu_overhead"] = round(rtf / gnss_imu, 3)  # physics-only time / with GNSS+IMU
+    bar.update()
     figures["full_sensor_rtf"] = round(sensors_rtf(SensorsConfig(), repeats), 2)
+    bar.update()
     figures.update(replan_figures(repeats))
+    bar.update()
+    bar.close()
     figures["repeats"] = repeats
     return figures

@@ -1,7 +1,12 @@
 """`husky-sim`: the command line. Thin: parses, calls the library, prints.
 
 Exit codes for every verb: 0 success, 1 the run finished but the mission/check failed,
-2 invalid input (one line naming the field and the value, no traceback).
+2 invalid input or environment (one line naming the field and the value, no traceback),
+130 interrupted (Ctrl-C; a run still writes its outputs).
+
+Worlds and scenarios are a YAML path or the name of a built-in (`husky-sim worlds` lists them).
+Building the parser imports nothing heavy, so `--help` and input errors answer at once: each
+verb imports what it runs.
 """
 
 from __future__ import annotations
@@ -15,10 +20,16 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from husky_sim import __version__
 from husky_sim.errors import InputError
+from husky_sim.perception.commands import add_perception_parsers
+from husky_sim.planning.plan_cli import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_parser
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXPERIMENTS = ("controllers", "route", "campus", "obstacles")
+LIDAR_COLUMNS = (512, 1024, 2048)
+CONTROLLER_MODES = ("kinematic", "physics")
+OBSTACLE_MODES = ("stop_and_plan", "continuous")  # husky_sim.experiments.obstacles.MODES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,7 +40,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="husky-sim", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="husky-sim",
+        description="A headless MuJoCo simulation of a Clearpath Husky A200 and its autonomous "
+        "navigation stack (GNSS-RTK, IMU, OS1-128 LiDAR, CNN traversability, RRT).",
+        epilog="Exit codes: 0 success, 1 the run finished but the mission failed, 2 invalid "
+        "input or environment, 130 interrupted. Worlds and scenarios: a YAML path or a built-in "
+        "name (husky-sim worlds).",
+    )
+    parser.add_argument("--version", action="version", version=f"husky-sim {__version__}")
     verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
     run = verbs.add_parser(
@@ -38,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario",
         nargs="?",
-        help="scenario YAML (default: worlds/scenarios/obstacle_navigation.yaml)",
+        help="scenario: name or path (default obstacle_navigation; see `husky-sim worlds`)",
     )
     run.add_argument(
         "--duration", type=float, help="simulated seconds (overrides the scenario's duration)"
@@ -46,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_options(run)
 
     drive = verbs.add_parser("drive", help="open-loop driving in a world")
-    drive.add_argument("--world", required=True, help="world YAML")
+    drive.add_argument("--world", required=True, help=WORLD_HELP)
     source = drive.add_mutually_exclusive_group(required=True)
     source.add_argument("--v", type=float, help="forward speed (m/s), with --w and --duration")
     source.add_argument(
@@ -58,14 +77,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_options(drive)
 
     scan = verbs.add_parser("scan", help="one LiDAR scan from a pose, saved as .npz + PNG preview")
-    scan.add_argument("--world", required=True, help="world YAML")
+    scan.add_argument("--world", required=True, help=WORLD_HELP)
     scan.add_argument("--pose", required=True, help="sensor base pose X,Y,YAW_DEG (local metres)")
-    scan.add_argument("--columns", type=int, default=1024, help="512, 1024 or 2048")
+    scan.add_argument(
+        "--columns", type=int, default=1024, choices=LIDAR_COLUMNS, help="LiDAR columns"
+    )
     scan.add_argument("--out", default="scan.npz", help="output .npz (PNG preview beside it)")
-    scan.add_argument("--seed", type=int, default=0, help="noise seed")
+    scan.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
 
     view = verbs.add_parser("view", help="open the composed world in MuJoCo's interactive viewer")
-    view.add_argument("world", help="world YAML")
+    view.add_argument("world", help="world: name or path")
+
+    verbs.add_parser("worlds", help="list the built-in worlds and scenarios (name, path, summary)")
 
     experiment = verbs.add_parser("experiment", help="regenerate a published experiment")
     experiment.add_argument("name", choices=EXPERIMENTS, help="which experiment")
@@ -76,32 +99,72 @@ def build_parser() -> argparse.ArgumentParser:
         "obstacles: stop_and_plan,continuous (default both)",
     )
     experiment.add_argument(
-        "--scenario", help="obstacles: a navigator scenario YAML (default the obstacle course)"
+        "--scenario",
+        help="obstacles: a navigator scenario, name or path (default obstacle_navigation)",
     )
-    experiment.add_argument("--seed", type=int, default=0, help="noise seed")
-    experiment.add_argument("--seeds", type=int, default=1, help="obstacles: seeded variants")
-
-    from husky_sim.planning.plan_cli import add_plan_parser
+    experiment.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
+    experiment.add_argument(
+        "--seeds", type=positive_int, default=1, help="obstacles: seeded variants"
+    )
 
     add_plan_parser(verbs)
-
-    from husky_sim.perception.commands import add_perception_parsers
-
     add_perception_parsers(verbs, _VERBS)
-
-    from husky_sim.navigation.goto import add_goto_parser
-
-    add_goto_parser(verbs)
+    _add_goto_parser(verbs)
 
     bench = verbs.add_parser("bench", help="performance figures (medians of several runs)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
-    bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median)")
+    bench.add_argument("--repeats", type=positive_int, default=5, help="runs per figure (median)")
     return parser
+
+
+WORLD_HELP = "world: name or path (see `husky-sim worlds`)"
+
+
+def _add_goto_parser(verbs: argparse._SubParsersAction) -> None:
+    """`goto` (run by husky_sim.navigation.goto.cmd_goto)."""
+    goto = verbs.add_parser(
+        "goto", help="plan over the OSM roads from the GNSS fix and drive there"
+    )
+    goto.add_argument(
+        "--world", default="campus", help="world with an OSM extract: name or path (default campus)"
+    )
+    add_goal_arguments(goto)
+    goto.add_argument(
+        "--max-snap",
+        type=float,
+        default=DEFAULT_MAX_SNAP_M,
+        help=f"farthest start/goal from a road (m, default {DEFAULT_MAX_SNAP_M:g})",
+    )
+    goto.add_argument("--out", help="output folder (default runs/goto-<seed>/)")
+    goto.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
+    goto.add_argument("--no-record", action="store_true", help="do not write run.rrd")
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (counts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
 
 def _add_output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", help="output folder (default runs/<scenario>-<seed>/)")
-    parser.add_argument("--seed", type=int, help="seed (overrides the scenario's)")
+    parser.add_argument("--seed", type=nonnegative_int, help="seed (overrides the scenario's)")
     parser.add_argument("--no-record", action="store_true", help="do not write run.rrd")
 
 
@@ -116,6 +179,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("husky-sim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except (ImportError, OSError) as error:
+        from husky_sim.system import system_library_error
+
+        missing = system_library_error(error)  # a shared object a package could not load
+        if missing is None:
+            raise
+        print(f"husky-sim {args.verb}: error: {missing}", file=sys.stderr)
+        return EXIT_INVALID
+    except BrokenPipeError:  # `husky-sim worlds | head`: the reader left; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
 
 
 def _seeded(scenario, seed: int | None):
@@ -158,16 +232,19 @@ def _report(result) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from husky_sim.navigation.open_loop import run_open_loop
+    from husky_sim.resources import resolve_scenario
     from husky_sim.scenario import DEFAULT_SCENARIO, load_scenario
 
-    scenario = _seeded(load_scenario(args.scenario or DEFAULT_SCENARIO), args.seed)
+    path = resolve_scenario(args.scenario, "scenario") if args.scenario else DEFAULT_SCENARIO
+    scenario = _seeded(load_scenario(path), args.seed)
     if args.duration is not None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise InputError(
                 f"--duration: expected a positive number of seconds, got {args.duration}"
             )
         scenario = replace(scenario, duration=args.duration)
+    from husky_sim.navigation.open_loop import run_open_loop
+
     out_dir, record = _out_dir(args, scenario), not args.no_record
     if scenario.navigator is not None:
         from husky_sim.navigation.navigator import run_navigation
@@ -220,12 +297,12 @@ def _read_commands(path: str) -> tuple[tuple[float, float, float], ...]:
 
 
 def _cmd_drive(args: argparse.Namespace) -> int:
-    from husky_sim.navigation.open_loop import run_open_loop
+    from husky_sim.resources import resolve_world
     from husky_sim.scenario import ScenarioConfig
     from husky_sim.sim.simulation import StartPose
     from husky_sim.sim.world_config import load_world
 
-    world = load_world(args.world)
+    world = load_world(resolve_world(args.world, "--world"))
     if args.commands:
         commands = _read_commands(args.commands)
         duration = args.duration or commands[-1][0] + 1.0
@@ -248,22 +325,16 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         commands=commands,
     )
     scenario = _seeded(scenario, args.seed)
+    from husky_sim.navigation.open_loop import run_open_loop
+
     return _report(run_open_loop(scenario, _out_dir(args, scenario), record=not args.no_record))
 
 
 def _cmd_scan(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from husky_sim.recording.metrics import atomic_write_bytes
-    from husky_sim.recording.scan_plot import plot_scan_birdseye
-    from husky_sim.sensors.lidar import Lidar, LidarConfig
-    from husky_sim.sensors.raycast import Raycaster
-    from husky_sim.sensors.suite import sensor_rng
-    from husky_sim.sim.simulation import Simulation, StartPose
-    from husky_sim.sim.world import build_world
+    from husky_sim.resources import resolve_world
     from husky_sim.sim.world_config import load_world
 
-    world_config = load_world(args.world)
+    world_config = load_world(resolve_world(args.world, "--world"))
     x, y, yaw = _parse_floats(args.pose, 3, "--pose")
     if not world_config.contains(x, y, margin=0.5):
         half_x, half_y = world_config.half_extent
@@ -276,9 +347,19 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".npz":
         raise InputError(f"--out: expected a .npz file name, got {args.out!r}")
-    config = LidarConfig(columns=args.columns) if args.columns in (512, 1024, 2048) else None
-    if config is None:
+    if args.columns not in LIDAR_COLUMNS:
         raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
+    import numpy as np
+
+    from husky_sim.recording.metrics import atomic_write_bytes
+    from husky_sim.recording.scan_plot import plot_scan_birdseye
+    from husky_sim.sensors.lidar import Lidar, LidarConfig
+    from husky_sim.sensors.raycast import Raycaster
+    from husky_sim.sensors.suite import sensor_rng
+    from husky_sim.sim.simulation import Simulation, StartPose
+    from husky_sim.sim.world import build_world
+
+    config = LidarConfig(columns=args.columns)
     sim = Simulation(build_world(world_config), start=StartPose(x, y, math.radians(yaw)))
     raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
     lidar = Lidar(config, sim.model, sim.semantics, sensor_rng(args.seed, "lidar"), raycaster)
@@ -311,18 +392,17 @@ def _cmd_scan(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
+    from husky_sim.resources import resolve_world
     from husky_sim.sim.world import build_world
     from husky_sim.sim.world_config import load_world
 
-    world = build_world(load_world(args.world))
+    world_config = load_world(resolve_world(args.world, "world"))
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        print(
-            "husky-sim view: error: no display (DISPLAY is not set); the interactive viewer needs "
-            "a screen. Headless, use `husky-sim run` and open run.rrd in rerun, or save the model "
-            "with `python -m mujoco.viewer --mjcf FILE` on a machine with a display.",
-            file=sys.stderr,
+        raise InputError(
+            "DISPLAY: not set, and the interactive viewer needs a screen; headless, use "
+            "`husky-sim run` and open its run.rrd in rerun"
         )
-        return EXIT_FAILED
+    world = build_world(world_config)
     import mujoco.viewer
 
     model, _ = world.compile()
@@ -332,13 +412,11 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / "experiments" / args.name
-    if args.seed < 0:
-        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
     if args.name == "controllers":
+        modes = _modes(args.modes, CONTROLLER_MODES)
         from husky_sim.experiments.controllers import run_controllers_experiment
         from husky_sim.experiments.physics import physics_runner
 
-        modes = _modes(args.modes, ("kinematic", "physics"))
         metrics = run_controllers_experiment(out, modes=modes, physics_runner=physics_runner)
         passed = all(
             check.get("lyapunov_beats_pd_everywhere", True) for check in metrics["checks"].values()
@@ -349,14 +427,13 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         metrics = run_route_experiment(out, seed=args.seed)
         passed = all(row["success"] for row in metrics["rows"])
     elif args.name == "obstacles":
-        from husky_sim.experiments.obstacles import MODES, SCENARIO, run_obstacles_experiment
+        from husky_sim.resources import resolve_scenario
 
-        if args.seeds < 1:
-            raise InputError(f"--seeds: expected a positive integer, got {args.seeds}")
-        scenario = Path(args.scenario) if args.scenario else SCENARIO
-        if not scenario.is_file():
-            raise InputError(f"--scenario: file not found: {args.scenario}")
-        modes = _modes(args.modes, MODES)
+        scenario = resolve_scenario(args.scenario, "--scenario") if args.scenario else None
+        modes = _modes(args.modes, OBSTACLE_MODES)
+        from husky_sim.experiments.obstacles import SCENARIO, run_obstacles_experiment
+
+        scenario = scenario or SCENARIO
         metrics = run_obstacles_experiment(out, seeds=args.seeds, modes=modes, scenario=scenario)
         # The issue's bar: >= 95 % success in every mode, no collision in any run.
         passed = min(metrics["success_rate"].values()) >= 0.95 and not any(
@@ -383,11 +460,23 @@ def _modes(text: str | None, known: tuple[str, ...]) -> tuple[str, ...]:
     return modes
 
 
+def _cmd_worlds(args: argparse.Namespace) -> int:
+    from husky_sim.catalog import catalog
+
+    entries = catalog()
+    width = max(len(entry.name) for entry in entries)
+    for kind in ("world", "scenario"):
+        print(f"{kind}s:")
+        for entry in (entry for entry in entries if entry.kind == kind):
+            print(f"  {entry.name:{width}s}  {entry.description}")
+            print(f"  {'':{width}s}  {entry.path}")
+    print("Name one with `husky-sim run NAME`, `--world NAME`, or give a YAML path.")
+    return EXIT_OK
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from husky_sim.bench import run_benchmarks
 
-    if args.repeats < 1:
-        raise InputError(f"--repeats: expected a positive integer, got {args.repeats}")
     figures = run_benchmarks(repeats=args.repeats)
     if args.json:
         print(json.dumps(figures, sort_keys=True))
@@ -402,6 +491,7 @@ _VERBS = {
     "drive": _cmd_drive,
     "scan": _cmd_scan,
     "view": _cmd_view,
+    "worlds": _cmd_worlds,
     "bench": _cmd_bench,
     "plan": lambda args: _plan(args),
     "experiment": _cmd_experiment,

@@ -14,7 +14,7 @@ from husky_sim.control.heading import HeadingConfig
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission_config import MissionConfig, NavigatorConfig
 from husky_sim.resources import worlds_dir
-from husky_sim.sensors.suite import SensorsConfig
+from husky_sim.sensors.sensors_config import SensorsConfig
 from husky_sim.sim.husky import DriveConfig
 from husky_sim.sim.simulation import SimulationConfig, StartPose
 from husky_sim.sim.world_config import WorldConfig, load_world, world_from_mapping

@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 
 from husky_sim.cli import main
+from husky_sim.resources import resolve_scenario
+from husky_sim.scenario import load_scenario
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"
 
@@ -180,11 +182,12 @@ def test_run_default_scenario_and_console_script(tmp_path):
     assert main(["run", "--duration", "nan", "--out", str(out)]) == 2
 
 
-def test_view_fails_clearly_headless(monkeypatch, capsys):
+def test_view_without_a_display_is_an_invalid_environment(monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert main(["view", str(WORLDS / "open_field.yaml")]) == 1
-    assert "no display" in capsys.readouterr().err
+    assert main(["view", "open_field"]) == 2  # a built-in world by name
+    error = capsys.readouterr().err.strip()
+    assert "DISPLAY" in error and "\n" not in error and "Traceback" not in error
 
 
 def test_unknown_verb_exits_2():
@@ -228,7 +231,6 @@ def test_scan_writes_npz_and_preview(tmp_path, capsys):
     [
         (["--pose", "180,0,0"], "--pose: expected a point inside the world"),
         (["--pose", "1,2"], "--pose: expected 3 comma-separated numbers"),
-        (["--pose", "0,0,0", "--columns", "1000"], "--columns: expected 512, 1024 or 2048"),
     ],
 )
 def test_scan_bad_input_exits_2(tmp_path, capsys, arguments, message):
@@ -259,7 +261,12 @@ def test_sigint_ends_the_run_cleanly(tmp_path):
     assert process.returncode == 130, stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["reason"] == "interrupted" and metrics["success"] is False
-    assert 0.0 < metrics["sim_time_s"] < 40.0
+    # Stopped early: well before the scenario's end (how far it got depends on the host's speed).
+    assert (
+        0.0
+        < metrics["sim_time_s"]
+        < 0.5 * load_scenario(resolve_scenario("obstacle_navigation")).duration
+    )
     assert len((out / "trajectory.csv").read_text().splitlines()) > 2
     rerun = Path(sys.executable).parent / "rerun"
     if rerun.exists():  # the recording was flushed and is readable
@@ -270,3 +277,136 @@ def test_sigint_ends_the_run_cleanly(tmp_path):
             timeout=120,
         )
         assert verify.returncode == 0, verify.stderr
+
+
+HEAVY_MODULES = ("torch", "open3d", "numba", "scipy", "matplotlib")
+
+
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import husky_sim.cli; husky_sim.cli.build_parser()",
+        "import husky_sim.scenario",
+        "from husky_sim.scenario import load_scenario",
+    ],
+)
+def test_parser_and_config_loading_import_nothing_heavy(code):
+    """--help and config errors answer at once: building the parser and loading a scenario
+    import none of the heavy libraries (each verb imports what it runs)."""
+    loaded = f"sorted(name for name in {HEAVY_MODULES!r} if name in sys.modules)"
+    probe = f"{code}\nimport sys\nprint({loaded})"
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
+def test_version(capsys):
+    from husky_sim import __version__
+
+    with pytest.raises(SystemExit) as error:
+        main(["--version"])
+    assert error.value.code == 0
+    assert capsys.readouterr().out.strip() == f"husky-sim {__version__}"
+
+
+@pytest.mark.parametrize(
+    ("verb", "listed"),
+    [
+        ("classify", "{cnn,geometric,ground_truth}"),
+        ("train", "{occupancy,occupancy_height}"),
+        ("train", "{bce,focal}"),
+        ("scan", "{512,1024,2048}"),
+        ("dataset", "{512,1024,2048}"),
+        ("experiment", "{controllers,route,campus,obstacles}"),
+    ],
+)
+def test_help_lists_fixed_value_sets(capsys, verb, listed):
+    with pytest.raises(SystemExit) as error:
+        main([verb, "--help"])
+    assert error.value.code == 0
+    assert listed in capsys.readouterr().out.replace(" ", "").replace("\n", "")
+
+
+def test_value_sets_stated_for_the_parser_match_their_owners():
+    """The parser states fixed value sets itself (to import nothing heavy); they must agree."""
+    from husky_sim import cli
+    from husky_sim.experiments.obstacles import MODES
+    from husky_sim.perception import commands, training, traversability, voxels
+    from husky_sim.planning.plan_cli import DEFAULT_MAX_SNAP_M
+    from husky_sim.planning.roadgraph import RoadGraphConfig
+
+    assert commands.BACKENDS == traversability.BACKENDS
+    assert commands.FEATURES == tuple(voxels.FEATURE_CHOICES)
+    assert commands.LOSSES == training.LOSSES
+    assert cli.OBSTACLE_MODES == MODES
+    assert DEFAULT_MAX_SNAP_M == RoadGraphConfig().max_snap_distance_m
+
+
+def test_bad_columns_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as error:
+        main(["scan", "--world", "open_field", "--pose", "0,0,0", "--columns", "1000"])
+    assert error.value.code == 2
+    assert "--columns" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", ["abc", "-1"])
+def test_bad_seed_is_a_usage_error(capsys, seed):
+    with pytest.raises(SystemExit) as error:
+        main(["run", "open_field", "--seed", seed])
+    assert error.value.code == 2
+    error_text = capsys.readouterr().err
+    assert "--seed" in error_text and seed in error_text
+
+
+def test_worlds_lists_the_builtins(capsys):
+    assert main(["worlds"]) == 0
+    out = capsys.readouterr().out
+    for name in ("obstacle_course", "rough_terrain", "campus", "obstacle_navigation"):
+        assert name in out
+    assert str(WORLDS / "obstacle_course.yaml") in out
+    assert "70 x 70 m" in out  # the world's size, read from its YAML
+
+
+def test_run_by_name_is_quiet_off_a_terminal(tmp_path, capsys, monkeypatch):
+    """A built-in scenario by name; with stderr not a terminal, no progress bar is drawn."""
+    out = tmp_path / "named"
+    monkeypatch.chdir(tmp_path)  # names resolve from anywhere
+    assert main(["run", "open_field", "--duration", "2", "--no-record", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert json.loads((out / "metrics.json").read_text())["scenario"] == "open_field"
+    assert "\r" not in captured.err and "it/s" not in captured.err and "%|" not in captured.err
+    assert "\r" not in captured.out
+
+
+def test_progress_bar_is_silent_off_a_terminal(capsys):
+    from husky_sim.progress import progress_bar, progress_print, progress_wanted
+
+    assert not progress_wanted()
+    assert list(progress_bar(range(3), desc="work")) == [0, 1, 2]
+    bar = progress_bar(total=2, desc="figures")
+    bar.update()
+    bar.set_postfix(loss="0.1")
+    bar.close()
+    progress_print("epoch 1/1")
+    captured = capsys.readouterr()
+    assert captured.err == "" and captured.out == "epoch 1/1\n"
+
+
+@pytest.mark.parametrize(
+    ("arguments", "value"),
+    [
+        (["run", "no_such_scenario"], "no_such_scenario"),
+        (["drive", "--world", "no_such_world", "--v", "1", "--duration", "1"], "no_such_world"),
+        (["scan", "--world", "atlantis", "--pose", "0,0,0"], "atlantis"),
+        (["experiment", "obstacles", "--scenario", "nowhere"], "nowhere"),
+        (["goto", "--world", "mars", "--to", "Altet"], "mars"),
+    ],
+)
+def test_unknown_name_exits_2_with_one_line(tmp_path, monkeypatch, capsys, arguments, value):
+    monkeypatch.chdir(tmp_path)
+    assert main(arguments) == 2
+    error = capsys.readouterr().err.strip()
+    assert value in error and "built-in" in error
+    assert "\n" not in error and "Traceback" not in error

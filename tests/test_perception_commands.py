@@ -112,21 +112,35 @@ def test_classify_a_scan_file(trained, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
-        (("dataset", "--out", "x", "--columns", "300"), "--columns"),
         (("dataset", "--out", "x", "--worlds", "0"), "--worlds"),
         (("dataset", "--out", "x", "--seed", "-1"), "--seed"),
         (("train", "--data", "/nonexistent"), "--data"),
         (("train", "--data", ".", "--out", "model.bin"), "--out"),
-        (("train", "--data", ".", "--feature", "colour"), "--feature"),
         (("evaluate", "--data", "/nonexistent", "--model", "/nonexistent.pt"), "not found"),
         (("classify", "--scan", "/nonexistent.npz", "--backend", "geometric"), "--scan"),
         (("classify", "--scan", "x.npz", "--out", "x.txt"), "--out"),
-        (("classify", "--scan", "x.npz", "--backend", "magic"), "--backend"),
     ],
 )
 def test_bad_input_is_an_input_error(arguments, message):
     with pytest.raises(InputError, match=message):
         run(*arguments)
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (("dataset", "--out", "x", "--columns", "300"), "--columns"),
+        (("train", "--data", ".", "--feature", "colour"), "--feature"),
+        (("train", "--data", ".", "--loss", "hinge"), "--loss"),
+        (("classify", "--scan", "x.npz", "--backend", "magic"), "--backend"),
+    ],
+)
+def test_values_outside_a_fixed_set_are_usage_errors(capsys, arguments, message):
+    """Fixed value sets are argparse choices: refused before any work, listed in --help."""
+    with pytest.raises(SystemExit) as error:
+        run(*arguments)
+    assert error.value.code == 2
+    assert message in capsys.readouterr().err
 
 
 def test_help_lists_the_verbs(capsys):

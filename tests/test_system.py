@@ -77,3 +77,29 @@ def test_the_set_up_check_passes_quietly_when_everything_is_installed(tmp_path):
         timeout=30,
     )
     assert (result.returncode, result.stdout, result.stderr) == (0, "", "")
+
+
+def test_the_cli_reports_a_missing_library_in_one_line_with_exit_2(monkeypatch, capsys):
+    from husky_sim import cli
+
+    def needs_libusb(args):
+        raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file")
+
+    monkeypatch.setitem(cli._VERBS, "worlds", needs_libusb)
+    assert cli.main(["worlds"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.splitlines() == [
+        "husky-sim worlds: error: system library libusb-1.0.so.0 is missing; "
+        "install it with: sudo apt-get install -y libusb-1.0-0"
+    ]
+
+
+def test_the_cli_lets_other_import_errors_through(monkeypatch):
+    from husky_sim import cli
+
+    def broken(args):
+        raise ImportError("No module named 'something'")
+
+    monkeypatch.setitem(cli._VERBS, "worlds", broken)
+    with pytest.raises(ImportError, match="something"):
+        cli.main(["worlds"])

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from husky_sim.navigation.goto import DEFAULT_WORLD, load_campus, run_goto
+from husky_sim.progress import progress_bar
 from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 
 PAIRS = (("Innova", "Altet"), ("Rectorado", "Polideportivo"), ("La Galia", "Vinalopó"))
@@ -19,7 +20,7 @@ def run_campus_experiment(out_dir: Path, seed: int = 0, pairs=PAIRS) -> dict:
     out_dir = Path(out_dir)
     campus = load_campus(DEFAULT_WORLD)
     rows = []
-    for origin, goal in pairs:
+    for origin, goal in progress_bar(pairs, total=len(pairs), desc="campus", unit="run"):
         folder = out_dir / f"{origin}-{goal}".replace(" ", "_").lower()
         result = run_goto(campus, origin, goal, folder, seed=seed, record=False)
         metrics = result.metrics

@@ -34,6 +34,7 @@ from husky_sim.control.controllers import ControllerConfig, make_controller
 from husky_sim.control.kinematic import TrackingRun, run_kinematic_tracking
 from husky_sim.control.tracking import cross_track_errors
 from husky_sim.errors import InputError
+from husky_sim.progress import progress_bar
 from husky_sim.recording.control_plots import plot_commands, plot_cross_track, plot_trajectories
 from husky_sim.types import Pose2D
 
@@ -251,6 +252,8 @@ def run_controllers_experiment(
     base = ControllerConfig()
     rows: list[dict] = []
     checks: dict[str, dict] = {}
+    total = len(modes) * len(paths) * len(CONTROLLER_NAMES)
+    bar = progress_bar(total=total, desc="controllers", unit="run")
     for mode in modes:
         results: dict[str, dict[str, TrackingRun]] = {}
         for path_name, path in paths.items():
@@ -263,9 +266,11 @@ def run_controllers_experiment(
                     run = run_physics(path, config, physics_runner)
                 results[path_name][controller] = run
                 rows.append(_row(mode, path_name, controller, run, path))
+                bar.update()
             if plots:
                 _plot(out_dir, mode, path_name, path, results[path_name], base)
         checks[mode] = _checks(results)
+    bar.close()
     metrics = {"experiment": "controllers", "reach_precision_m": REACH_PRECISION, "rows": rows}
     metrics["checks"] = checks
     write_tables(rows, out_dir)

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from husky_sim.errors import InputError
 from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
 from husky_sim.planning.smoothing import arc_lengths
+from husky_sim.progress import progress_bar
 from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 from husky_sim.sim.world_config import jittered
@@ -39,8 +40,10 @@ def run_obstacles_experiment(
     if base.navigator is None:
         raise InputError(f"{scenario}: navigator: the obstacles experiment needs a navigator")
     rows, skips = [], []
+    bar = progress_bar(total=len(modes) * seeds, desc="obstacles", unit="run")
     for mode in modes:
         for seed in range(seeds):
+            bar.set_postfix_str(f"{mode} seed {seed}")
             scenario = replace(
                 base,
                 seed=seed,
@@ -58,6 +61,8 @@ def run_obstacles_experiment(
             ]
             if seed == 0:
                 _figures(navigator, folder, out_dir, mode)
+            bar.update()
+    bar.close()
     success = {
         mode: float(np.mean([r["success"] for r in rows if r["mode"] == mode])) for mode in modes
     }

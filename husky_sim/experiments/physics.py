@@ -20,8 +20,8 @@ from husky_sim.planning.routes import RouteConfig
 from husky_sim.recording.metrics import TRAJECTORY_COLUMNS
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.scenario import WORLDS_DIR, ScenarioConfig
-from husky_sim.sensors.lidar import LidarConfig
-from husky_sim.sensors.suite import SensorsConfig
+from husky_sim.sensors.lidar_config import LidarConfig
+from husky_sim.sensors.sensors_config import SensorsConfig
 from husky_sim.sim.simulation import Simulation, StartPose
 from husky_sim.sim.world import build_world
 from husky_sim.sim.world_config import load_world

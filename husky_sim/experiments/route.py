@@ -13,6 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from husky_sim.experiments.physics import mission_log, run_physics_mission
+from husky_sim.progress import progress_bar
 from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 from husky_sim.sim.simulation import StartPose
@@ -52,7 +53,10 @@ def run_route_experiment(out_dir: Path, seed: int = 0) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     base = replace(load_scenario(SCENARIO), seed=seed)
     rows, tracks, route = [], {}, None
-    for name, scenario in _variants(base).items():
+    variants = _variants(base)
+    for name, scenario in progress_bar(
+        variants.items(), total=len(variants), desc="route", unit="run"
+    ):
         mission, outcome = run_physics_mission(scenario)
         log = mission_log(mission)
         if name == "forward":

@@ -20,7 +20,7 @@ from husky_sim.geo import LocalFrame
 from husky_sim.navigation.mission import run_mission
 from husky_sim.navigation.mission_config import MissionConfig
 from husky_sim.planning.osm import OsmMap, load_osm
-from husky_sim.planning.plan_cli import add_goal_arguments, parse_target, resolve_goal, xy_text
+from husky_sim.planning.plan_cli import parse_target, resolve_goal, xy_text
 from husky_sim.planning.roadgraph import (
     GlobalPath,
     RoadGraph,
@@ -32,10 +32,10 @@ from husky_sim.planning.roadgraph import (
 from husky_sim.planning.routes import Route, interpolate_route
 from husky_sim.recording.map_plot import plot_map
 from husky_sim.recording.metrics import write_metrics
-from husky_sim.resources import worlds_dir
+from husky_sim.resources import resolve_world, worlds_dir
 from husky_sim.scenario import ScenarioConfig
-from husky_sim.sensors.lidar import LidarConfig
-from husky_sim.sensors.suite import SensorsConfig
+from husky_sim.sensors.lidar_config import LidarConfig
+from husky_sim.sensors.sensors_config import SensorsConfig
 from husky_sim.sim.simulation import StartPose
 from husky_sim.sim.world_config import WorldConfig, load_world
 
@@ -90,29 +90,6 @@ def goto_scenario(campus: CampusMap, origin, goal, max_snap: float, seed: int) -
     )
 
 
-def add_goto_parser(verbs) -> argparse.ArgumentParser:
-    """Register `goto` on the CLI's subparsers."""
-    goto = verbs.add_parser(
-        "goto", help="plan over the OSM roads from the GNSS fix and drive there"
-    )
-    goto.add_argument(
-        "--world",
-        default=str(DEFAULT_WORLD),
-        help=f"world YAML with an OSM extract (default {DEFAULT_WORLD})",
-    )
-    add_goal_arguments(goto)
-    goto.add_argument(
-        "--max-snap",
-        type=float,
-        default=RoadGraphConfig().max_snap_distance_m,
-        help="farthest start/goal from a road (m)",
-    )
-    goto.add_argument("--out", help="output folder (default runs/goto-<seed>/)")
-    goto.add_argument("--seed", type=int, default=0, help="noise seed")
-    goto.add_argument("--no-record", action="store_true", help="do not write run.rrd")
-    return goto
-
-
 def run_goto(
     campus: CampusMap,
     origin,
@@ -156,12 +133,13 @@ def run_goto(
 
 
 def cmd_goto(args: argparse.Namespace):
-    """Parse the goal options and run; returns the RunResult for the CLI's summary."""
+    """Parse the goal options and run; returns the RunResult for the CLI's summary. The
+    parser is husky_sim.cli's (`goto`): --world is a world YAML or a built-in world's name."""
     if args.seed < 0:
         raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
     if not (math.isfinite(args.max_snap) and args.max_snap > 0):
         raise InputError(f"--max-snap: expected a positive number of metres, got {args.max_snap}")
-    campus = load_campus(args.world)
+    campus = load_campus(resolve_world(args.world, "--world"))
     goal, goal_text = resolve_goal(args, campus.osm.frame)
     origin = parse_target(args.origin, "--from")
     out_dir = Path(args.out) if args.out else Path("runs") / f"goto-{args.seed}"

@@ -1,4 +1,5 @@
-"""The `mission` section of a scenario (kept apart so configs load without the simulator)."""
+"""The `mission` and `navigator` sections of a scenario, importable without the simulator or
+the planners (no numba, scipy, open3d or torch), so a scenario loads and is checked fast."""
 
 from __future__ import annotations
 
@@ -6,10 +7,8 @@ import math
 from dataclasses import dataclass
 
 from husky_sim.config import constrained
-from husky_sim.planning.blind_zone import BlindZoneConfig
+from husky_sim.planning.planner_config import BlindZoneConfig, RrtConfig, SmoothingConfig
 from husky_sim.planning.routes import RouteConfig
-from husky_sim.planning.rrt import RrtConfig
-from husky_sim.planning.smoothing import SmoothingConfig
 
 
 @dataclass(frozen=True)

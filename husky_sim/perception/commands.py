@@ -3,6 +3,10 @@
 `add_perception_parsers(verbs)` registers the four sub-commands on the `husky-sim` parser;
 `run_perception_command(args)` runs one and returns the exit code. Bad input raises InputError
 (the caller prints it on one line and exits with 2).
+
+Building the parsers imports nothing heavy (no numpy, torch or open3d: `husky-sim --help` answers
+at once); each verb imports what it runs. The fixed value sets below are stated here for that
+reason; tests/test_cli.py checks them against the modules that own them.
 """
 
 from __future__ import annotations
@@ -13,14 +17,16 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from husky_sim.errors import InputError
 
 PERCEPTION_VERBS: tuple[str, ...] = ("dataset", "train", "evaluate", "classify")
 DEFAULT_MODEL_OUT = "assets/models/traversability.pt"
 TRAVERSABLE_RGB = (95, 158, 160)  # the thesis' colours: cadet blue, not slate blue
 OBSTACLE_RGB = (106, 90, 205)
+COLUMNS: tuple[int, ...] = (512, 1024, 2048)  # LidarConfig.columns
+FEATURES: tuple[str, ...] = ("occupancy", "occupancy_height")  # voxels.FEATURE_CHOICES
+LOSSES: tuple[str, ...] = ("bce", "focal")  # training.LOSSES
+BACKENDS: tuple[str, ...] = ("cnn", "geometric", "ground_truth")  # traversability.BACKENDS
 
 
 def add_perception_parsers(
@@ -38,18 +44,24 @@ def add_perception_parsers(
     dataset.add_argument("--worlds", type=int, default=40, help="random worlds (default 40)")
     dataset.add_argument("--scans-per-world", type=int, default=4, help="scans per world")
     dataset.add_argument("--seed", type=int, default=0, help="dataset seed")
-    dataset.add_argument("--columns", type=int, default=1024, help="512, 1024 or 2048")
+    dataset.add_argument(
+        "--columns", type=int, default=1024, choices=COLUMNS, help="LiDAR columns (default 1024)"
+    )
     dataset.add_argument("--world-size", type=float, default=50.0, help="world side (m)")
     dataset.add_argument("--max-slope", type=float, default=20.0, help="label slope limit (deg)")
-    dataset.add_argument("--quiet", action="store_true", help="no progress bar")
+    dataset.add_argument(
+        "--quiet", action="store_true", help="no progress bar (there is none off a terminal)"
+    )
 
     train = verbs.add_parser("train", help="train the traversability CNN on a dataset")
     train.add_argument("--data", required=True, help="dataset folder")
     train.add_argument("--out", default=DEFAULT_MODEL_OUT, help="model file (.pt)")
     train.add_argument("--epochs", type=int, default=20, help="passes over the training scans")
     train.add_argument("--seed", type=int, default=0, help="split, initialisation, batches")
-    train.add_argument("--feature", default="occupancy", help="occupancy or occupancy_height")
-    train.add_argument("--loss", default="bce", help="bce or focal")
+    train.add_argument(
+        "--feature", default="occupancy", choices=FEATURES, help="voxel input (default occupancy)"
+    )
+    train.add_argument("--loss", default="bce", choices=LOSSES, help="loss (default bce)")
     train.add_argument("--learning-rate", type=float, default=2e-3, help="AdamW peak rate")
     train.add_argument(
         "--small-obstacle-weight",
@@ -69,7 +81,9 @@ def add_perception_parsers(
     classify = verbs.add_parser("classify", help="classify one scan (.npz, .pcd or .ply)")
     classify.add_argument("--scan", required=True, help="scan from `husky-sim scan`, or a cloud")
     classify.add_argument("--model", help="model file (default the shipped model)")
-    classify.add_argument("--backend", default="cnn", help="cnn, geometric or ground_truth")
+    classify.add_argument(
+        "--backend", default="cnn", choices=BACKENDS, help="classifier (default cnn)"
+    )
     classify.add_argument("--out", default="classified.npz", help="output .npz or coloured .ply")
 
 
@@ -98,7 +112,7 @@ def _dataset(args: argparse.Namespace) -> int:
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
     if args.seed < 0:
         raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
-    if args.columns not in (512, 1024, 2048):
+    if args.columns not in COLUMNS:
         raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
     if not 20.0 <= args.world_size <= 200.0:
         raise InputError(f"--world-size: expected 20 to 200 m, got {args.world_size:g}")
@@ -123,6 +137,7 @@ def _dataset(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from husky_sim.perception.training import TrainingConfig, save_trained, train
+    from husky_sim.progress import progress_print
 
     _positive("--epochs", args.epochs)
     _positive("--learning-rate", args.learning_rate)
@@ -143,7 +158,7 @@ def _train(args: argparse.Namespace) -> int:
         max_minutes=args.max_minutes,
         threads=args.threads,
     )
-    result = train(args.data, config, log=print)
+    result = train(args.data, config, log=progress_print, progress=True)
     save_trained(result, out, args.data, config)
     curves = plot_training_curves(result.history, out.with_suffix(".png"))
     test = result.metrics["test"]
@@ -195,6 +210,8 @@ def read_cloud(path: str | Path):
     """
     from types import SimpleNamespace
 
+    import numpy as np
+
     path = Path(path)
     if not path.is_file():
         raise InputError(f"--scan: file not found: {path}")
@@ -207,8 +224,9 @@ def read_cloud(path: str | Path):
         except (OSError, KeyError, ValueError) as error:
             raise InputError(f"--scan: {path}: not a scan file ({type(error).__name__})") from None
     elif path.suffix in (".pcd", ".ply"):
-        import open3d as o3d
+        from husky_sim.system import import_open3d
 
+        o3d = import_open3d()
         points = np.asarray(o3d.io.read_point_cloud(str(path)).points, dtype=np.float32)
         position, rotation = np.zeros(3), np.eye(3)
     else:
@@ -217,7 +235,9 @@ def read_cloud(path: str | Path):
 
 
 def _classify(args: argparse.Namespace) -> int:
-    from husky_sim.perception.traversability import BACKENDS, TraversabilityClassifier
+    import numpy as np
+
+    from husky_sim.perception.traversability import TraversabilityClassifier
     from husky_sim.recording.metrics import atomic_write_bytes
 
     if args.backend not in BACKENDS:
@@ -230,8 +250,9 @@ def _classify(args: argparse.Namespace) -> int:
     result = classifier.classify(cloud)
     traversable, obstacle = classifier.split_world(cloud, result.traversable_mask)
     if out.suffix == ".ply":
-        import open3d as o3d
+        from husky_sim.system import import_open3d
 
+        o3d = import_open3d()
         colours = np.array([OBSTACLE_RGB, TRAVERSABLE_RGB], dtype=np.float64) / 255.0
         xyz = np.concatenate([traversable, obstacle])
         labelled = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
@@ -263,6 +284,7 @@ def _classify(args: argparse.Namespace) -> int:
 def plot_training_curves(history: dict[str, list[float]], path: str | Path) -> Path:
     """PNG of the training loss per step and the validation loss and F1 per epoch."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -36,6 +36,7 @@ import numpy as np
 
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
+from husky_sim.progress import progress_bar
 from husky_sim.sim.semantics import CLASS_NAMES
 from husky_sim.sim.world_config import ScatterConfig, TerrainConfig, WorldConfig
 
@@ -225,9 +226,8 @@ def _shard_summary(arrays: dict[str, np.ndarray]) -> dict[str, object]:
 
 
 def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool = True) -> dict:
-    """Write one shard per world and `manifest.json` into `out_dir`; returns the manifest."""
-    from tqdm import tqdm
-
+    """Write one shard per world and `manifest.json` into `out_dir`; returns the manifest.
+    progress: a bar of worlds done on a terminal's stderr (never in logs)."""
     from husky_sim.recording.metrics import atomic_write_bytes, atomic_write_text
 
     out_dir = Path(out_dir)
@@ -236,7 +236,9 @@ def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool 
     out_dir.mkdir(parents=True, exist_ok=True)
     shards = []
     seeds = world_seeds(config)
-    for index, world_seed in enumerate(tqdm(seeds, desc="worlds", disable=not progress)):
+    for index, world_seed in enumerate(
+        progress_bar(seeds, desc="worlds", unit="world", enabled=progress)
+    ):
         arrays = generate_world_scans(config, world_seed)
         buffer = io.BytesIO()
         np.savez_compressed(buffer, **arrays)

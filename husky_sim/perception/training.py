@@ -30,6 +30,7 @@ from husky_sim.perception.geometric import GeometricClassifier
 from husky_sim.perception.metrics import ConfusionCounts, best_f1_threshold, score
 from husky_sim.perception.network import NetworkConfig, TraversabilityNetwork, save_network
 from husky_sim.perception.voxels import FEATURE_CHOICES, Voxelization
+from husky_sim.progress import progress_bar
 from husky_sim.sim.semantics import CLASS_IDS
 
 LOSSES: tuple[str, ...] = ("bce", "focal")
@@ -234,8 +235,12 @@ def train(
     data_dir: str | Path,
     config: TrainingConfig,
     log: Callable[[str], None] = lambda message: None,
+    progress: bool = False,
 ) -> TrainingResult:
-    """Train on a dataset folder: split by world, fit, choose the threshold, score the test."""
+    """Train on a dataset folder: split by world, fit, choose the threshold, score the test.
+
+    progress: a bar of epochs done / total with the last losses on a terminal's stderr
+    (husky_sim.progress; never in logs). `log` gets one line per epoch either way."""
     started = time.monotonic()
     torch.set_num_threads(config.threads)
     manifest = read_manifest(data_dir)
@@ -263,6 +268,7 @@ def train(
     deadline = started + 60.0 * config.max_minutes
     history: dict[str, list[float]] = {"train_loss": [], "validation_loss": [], "validation_f1": []}
     best_state, best_f1 = None, -1.0
+    bar = progress_bar(total=config.epochs, desc="train", unit="epoch", enabled=progress)
     for epoch in range(config.epochs):
         offset = epoch * steps_per_epoch
 
@@ -277,6 +283,13 @@ def train(
         validation_loss, validation_f1 = _validate(network, scans["validation"])
         history["validation_loss"].append(validation_loss)
         history["validation_f1"].append(validation_f1)
+        bar.set_postfix(
+            loss=f"{np.mean(losses) if losses else float('nan'):.4f}",
+            val_loss=f"{validation_loss:.4f}",
+            val_f1=f"{validation_f1:.4f}",
+            refresh=False,
+        )
+        bar.update()
         log(
             f"epoch {epoch + 1}/{config.epochs}: train loss "
             f"{np.mean(losses) if losses else float('nan'):.4f}, validation loss "
@@ -289,6 +302,7 @@ def train(
         if time.monotonic() > deadline:
             log("time budget reached")
             break
+    bar.close()
     if best_state is not None:
         network.load_state_dict(best_state)
     network.eval()

@@ -15,26 +15,17 @@ The planner's clearance test still rejects ring points near obstacles.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from husky_sim.config import constrained
 from husky_sim.planning.cloud_map import as_point, check_cloud
-
-
-@dataclass(frozen=True)
-class BlindZoneConfig:
-    """Ring fill around the robot; lengths in metres."""
-
-    spacing: float = constrained(0.3, positive=True)  # between rings and between ring points
-    max_radius: float = constrained(3.5, positive=True)  # never fill beyond this
-    sectors: int = constrained(36, min=1)  # angular sectors, each with its own reach
-    ground_neighbours: int = constrained(32, min=1)  # returns averaged for the ring height
+from husky_sim.planning.planner_config import BlindZoneConfig  # re-exported
 
 
 def blind_zone_reach(
-    traversable: np.ndarray, robot_xy: np.ndarray, config: BlindZoneConfig = BlindZoneConfig()
+    traversable: np.ndarray,
+    robot_xy: np.ndarray,
+    config: BlindZoneConfig = BlindZoneConfig(),  # noqa: B008 - frozen, immutable
 ) -> np.ndarray:
     """Per sector (config.sectors,), the xy distance (m) to the nearest ground return, capped
     at max_radius. Sector k covers bearings [k, k + 1) * 2 pi / sectors from +x, world frame."""

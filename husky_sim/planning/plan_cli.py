@@ -3,6 +3,9 @@
 The goal is a building name, local x, y metres or a latitude/longitude; the start is a building
 name or local x, y (default 0,0, the map's reference). Output: `global_path.csv` (latitude,
 longitude, the route format the follower reads) and `route.png` (the path over the map).
+
+The parser needs nothing heavy (`husky-sim --help` answers at once): the road graph, networkx
+and matplotlib are imported when a plan is made.
 """
 
 from __future__ import annotations
@@ -12,18 +15,13 @@ import math
 from pathlib import Path
 
 from husky_sim.errors import InputError
-from husky_sim.planning.osm import load_osm
-from husky_sim.planning.roadgraph import (
-    RoadGraphConfig,
-    build_road_graph,
-    snap_target,
-    write_path_csv,
-)
-from husky_sim.recording.map_plot import plot_map
 from husky_sim.resources import worlds_dir
 
 DEFAULT_OSM = worlds_dir() / "campus" / "campus.osm"
 DEFAULT_OUT = Path("runs") / "plan"
+# RoadGraphConfig().max_snap_distance_m, stated here so the parser needs no road graph
+# (tests/test_cli.py checks that the two agree).
+DEFAULT_MAX_SNAP_M = 30.0
 
 
 def add_plan_parser(verbs) -> argparse.ArgumentParser:
@@ -36,8 +34,8 @@ def add_plan_parser(verbs) -> argparse.ArgumentParser:
     plan.add_argument(
         "--max-snap",
         type=float,
-        default=RoadGraphConfig().max_snap_distance_m,
-        help="farthest start/goal from a road (m)",
+        default=DEFAULT_MAX_SNAP_M,
+        help=f"farthest start/goal from a road (m, default {DEFAULT_MAX_SNAP_M:g})",
     )
     plan.add_argument(
         "--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT}/)"
@@ -66,6 +64,10 @@ def add_goal_arguments(parser: argparse.ArgumentParser) -> None:
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan, print length and node count, write global_path.csv and route.png; 0 on success.
     Bad input raises InputError."""
+    from husky_sim.planning.osm import load_osm
+    from husky_sim.planning.roadgraph import build_road_graph, snap_target, write_path_csv
+    from husky_sim.recording.map_plot import plot_map
+
     if not (math.isfinite(args.max_snap) and args.max_snap > 0):
         raise InputError(f"--max-snap: expected a positive number of metres, got {args.max_snap}")
     osm_map = load_osm(args.osm)

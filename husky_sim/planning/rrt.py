@@ -29,38 +29,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
-from husky_sim.config import constrained
-from husky_sim.errors import InputError
 from husky_sim.planning import kernels
 from husky_sim.planning.cloud_map import CloudMap, StartRule, as_point, rule_tuple
-
-
-@dataclass(frozen=True)
-class RrtConfig:
-    """RRT parameters; lengths in metres. Defaults are the thesis' (epsilon 0.4, 1000 nodes)."""
-
-    epsilon: float = constrained(0.4, positive=True)  # max step and support radius
-    robot_radius: float = constrained(1.0, positive=True)  # 0.5 m robot + 0.5 m margin
-    max_nodes: int = constrained(1000, min=2)
-    max_iterations: int = constrained(5000, min=1)  # extension attempts, failed ones included
-    goal_bias: float = constrained(0.1, min=0.0, max=1.0)
-    mode: Literal["rrt", "connect"] = constrained("rrt")
-    connect_to_goal: bool = constrained(True)  # try new node -> goal after every extension
-    goal_tolerance: float = constrained(0.3, positive=True)
-    edge_resolution: float = constrained(0.1, positive=True)
-    grid_resolution: float = constrained(0.2, positive=True)
-    obstacle_voxel: float = constrained(0.05, positive=True)
-
-    def __post_init__(self) -> None:
-        if self.edge_resolution > min(self.epsilon, self.robot_radius / 4):
-            raise InputError(
-                f"edge_resolution: expected at most min(epsilon, robot_radius / 4) = "
-                f"{min(self.epsilon, self.robot_radius / 4)}, got {self.edge_resolution}"
-            )
+from husky_sim.planning.planner_config import RrtConfig  # re-exported
 
 
 @dataclass(frozen=True)

@@ -17,25 +17,12 @@ the obstacle margin may only move away).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy import interpolate
 
-from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.planning.cloud_map import CloudMap, StartRule
-
-
-@dataclass(frozen=True)
-class SmoothingConfig:
-    """Smoothing parameters; lengths in metres."""
-
-    shortcut: bool = constrained(True)
-    spline: bool = constrained(True)
-    spacing: float = constrained(0.2, positive=True)  # resampling step of the output
-    tolerance: float = constrained(0.1, positive=True)  # RMS deviation allowed to the spline
-    repair_rounds: int = constrained(4, min=0)  # widenings of a replaced stretch before giving up
+from husky_sim.planning.planner_config import SmoothingConfig  # re-exported
 
 
 def smooth_path(
