@@ -110,7 +110,7 @@ def replan_figures(repeats: int) -> dict[str, float]:
     overhead points, blind-zone memory and rings, map; then plan and smooth). rrt_plan_ms
     includes building the map."""
     from husky_sim.navigation.mission_config import NavigatorConfig
-    from husky_sim.navigation.perception import SweepPerception
+    from husky_sim.navigation.sweep_perception import SweepPerception
     from husky_sim.perception.traversability import TraversabilityClassifier
     from husky_sim.planning.rrt import plan_rrt_on_map
     from husky_sim.planning.smoothing import smooth_path

@@ -251,6 +251,8 @@ def test_sigint_ends_the_run_cleanly(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # A test run started in the background inherits SIGINT ignored; a user's shell does not.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 120
     while not (out / "run.rrd").exists() and time.time() < deadline:
@@ -332,9 +334,10 @@ def test_help_lists_fixed_value_sets(capsys, verb, listed):
 def test_value_sets_stated_for_the_parser_match_their_owners():
     """The parser states fixed value sets itself (to import nothing heavy); they must agree."""
     from husky_sim import cli
+    from husky_sim.cli import perception as commands
+    from husky_sim.cli.plan import DEFAULT_MAX_SNAP_M
     from husky_sim.experiments.obstacles import MODES
-    from husky_sim.perception import commands, training, traversability, voxels
-    from husky_sim.planning.plan_cli import DEFAULT_MAX_SNAP_M
+    from husky_sim.perception import training, traversability, voxels
     from husky_sim.planning.roadgraph import RoadGraphConfig
 
     assert commands.BACKENDS == traversability.BACKENDS

@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-from husky_sim.sensors import kernels
+from husky_sim.sensors import ray_kernels
 from husky_sim.sensors.embree import (
     LIBRARY_VARIABLE,
     MISS,
@@ -22,7 +22,7 @@ from husky_sim.sensors.embree import (
 )
 from husky_sim.sensors.raycast import _box, _lathe, _sphere_profile
 
-NO_PLANES = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+NO_PLANES = (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
 
 
 # Tests of the binding on the real library: skipped (with the reason) where it cannot load.
@@ -36,7 +36,7 @@ def _cast(scene: EmbreeScene, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     distance = np.empty(len(rays), dtype=np.float32)
     geometry = np.empty(len(rays), dtype=np.uint32)
     normal = np.empty((len(rays), 3), dtype=np.float32)
-    kernels.cast_with_planes(
+    ray_kernels.cast_with_planes(
         scene.intersect8, scene.handle, rays, 0, len(rays), *NO_PLANES, distance, geometry, normal
     )
     return distance, geometry, normal
@@ -74,7 +74,7 @@ def test_a_ray_stops_at_its_far_limit():
     distance = np.empty(2, np.float32)
     geometry = np.empty(2, np.uint32)
     normal = np.empty((2, 3), np.float32)
-    kernels.cast_with_planes(
+    ray_kernels.cast_with_planes(
         scene.intersect8, scene.handle, rays, 0, len(rays), plane, np.array([1], np.uint32),
         distance, geometry, normal,
     )  # fmt: skip

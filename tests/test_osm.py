@@ -12,7 +12,7 @@ import pytest
 
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
-from husky_sim.planning.osm import (
+from husky_sim.maps.osm import (
     DEFAULT_BUILDING_HEIGHT_M,
     METRES_PER_LEVEL,
     counter_clockwise,

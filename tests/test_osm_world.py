@@ -8,9 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from husky_sim.planning.osm import load_osm
-from husky_sim.sim.osm_world import build_osm_world, campus_world_config, convex_pieces
+from husky_sim.maps.osm import load_osm
+from husky_sim.sim.osm_world import campus_world_config, convex_pieces
 from husky_sim.sim.semantics import CLASS_IDS
+from husky_sim.sim.world import build_osm_world
 from husky_sim.sim.world_config import load_world
 
 CAMPUS = Path(__file__).resolve().parents[1] / "worlds" / "campus" / "campus.osm"

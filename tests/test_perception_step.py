@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from husky_sim.navigation.mission_config import NavigatorConfig
-from husky_sim.navigation.perception import SweepPerception
+from husky_sim.navigation.sweep_perception import SweepPerception
 from husky_sim.types import Pose2D
 
 LIDAR_HEIGHT = 0.7
@@ -80,7 +80,7 @@ def test_a_rock_lost_under_the_lowest_beam_is_recalled_and_caps_the_rings():
 
 
 def test_overhead_points_are_those_high_above_the_ground_of_their_cell():
-    from husky_sim.navigation.perception import overhead
+    from husky_sim.navigation.sweep_perception import overhead
 
     ground = np.array([[0.5, 0.5, 0.3], [0.2, 0.8, 0.1], [3.5, 0.5, 1.0]])  # cells (0,0), (3,0)
     obstacles = np.array(

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
-from husky_sim.planning.osm import load_osm, parse_osm_string
+from husky_sim.maps.osm import load_osm, parse_osm_string
 from husky_sim.planning.roadgraph import (
     RoadGraphConfig,
     build_road_graph,

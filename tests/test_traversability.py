@@ -7,7 +7,7 @@ import pytest
 
 from husky_sim.errors import InputError
 from husky_sim.perception.dataset import random_world, scan_poses
-from husky_sim.perception.metrics import ConfusionCounts
+from husky_sim.perception.scores import ConfusionCounts
 from husky_sim.perception.traversability import DEFAULT_MODEL, TraversabilityClassifier
 from husky_sim.sensors.lidar import Lidar, LidarConfig, to_world
 from husky_sim.sensors.raycast import Raycaster

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from husky_sim.navigation.goto import DEFAULT_WORLD, load_campus, run_goto
 from husky_sim.progress import progress_bar
-from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
+from husky_sim.recording.outputs import atomic_write_text, write_metrics, write_rows_csv
 
 PAIRS = (("Innova", "Altet"), ("Rectorado", "Polideportivo"), ("La Galia", "Vinalopó"))
 

@@ -21,7 +21,7 @@ from husky_sim.errors import InputError
 from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
 from husky_sim.planning.smoothing import arc_lengths
 from husky_sim.progress import progress_bar
-from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
+from husky_sim.recording.outputs import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 from husky_sim.sim.world_config import jittered
 

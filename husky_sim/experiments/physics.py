@@ -17,7 +17,7 @@ from husky_sim.control.heading import HeadingConfig
 from husky_sim.navigation.mission import WaypointMission
 from husky_sim.navigation.mission_config import MissionConfig
 from husky_sim.planning.routes import RouteConfig
-from husky_sim.recording.metrics import TRAJECTORY_COLUMNS
+from husky_sim.recording.outputs import TRAJECTORY_COLUMNS
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.scenario import WORLDS_DIR, ScenarioConfig
 from husky_sim.sensors.lidar_config import LidarConfig

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 
 from husky_sim.experiments.physics import mission_log, run_physics_mission
 from husky_sim.progress import progress_bar
-from husky_sim.recording.metrics import atomic_write_text, write_metrics, write_rows_csv
+from husky_sim.recording.outputs import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
 from husky_sim.sim.simulation import StartPose
 

@@ -8,7 +8,6 @@ the thesis' Rviz clicked-point flow without the click.
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,10 +16,9 @@ import numpy as np
 
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
+from husky_sim.maps.osm import OsmMap, load_osm
 from husky_sim.navigation.mission import run_mission
 from husky_sim.navigation.mission_config import MissionConfig
-from husky_sim.planning.osm import OsmMap, load_osm
-from husky_sim.planning.plan_cli import parse_target, resolve_goal, xy_text
 from husky_sim.planning.roadgraph import (
     GlobalPath,
     RoadGraph,
@@ -31,8 +29,8 @@ from husky_sim.planning.roadgraph import (
 )
 from husky_sim.planning.routes import Route, interpolate_route
 from husky_sim.recording.map_plot import plot_map
-from husky_sim.recording.metrics import write_metrics
-from husky_sim.resources import resolve_world, worlds_dir
+from husky_sim.recording.outputs import write_metrics
+from husky_sim.resources import worlds_dir
 from husky_sim.scenario import ScenarioConfig
 from husky_sim.sensors.lidar_config import LidarConfig
 from husky_sim.sensors.sensors_config import SensorsConfig
@@ -129,21 +127,4 @@ def run_goto(
         )
         result.metrics["global_path_length_m"] = planned[0].length_m
         write_metrics(out_dir / "metrics.json", result.metrics)
-    return result
-
-
-def cmd_goto(args: argparse.Namespace):
-    """Parse the goal options and run; returns the RunResult for the CLI's summary. The
-    parser is husky_sim.cli's (`goto`): --world is a world YAML or a built-in world's name."""
-    if args.seed < 0:
-        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
-    if not (math.isfinite(args.max_snap) and args.max_snap > 0):
-        raise InputError(f"--max-snap: expected a positive number of metres, got {args.max_snap}")
-    campus = load_campus(resolve_world(args.world, "--world"))
-    goal, goal_text = resolve_goal(args, campus.osm.frame)
-    origin = parse_target(args.origin, "--from")
-    out_dir = Path(args.out) if args.out else Path("runs") / f"goto-{args.seed}"
-    origin_text = args.origin if isinstance(origin, str) else xy_text(origin)
-    print(f"goto            {origin_text} -> {goal_text}")
-    result = run_goto(campus, origin, goal, out_dir, args.seed, not args.no_record, args.max_snap)
     return result

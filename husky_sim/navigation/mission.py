@@ -26,7 +26,7 @@ from husky_sim.errors import InputError
 from husky_sim.navigation.mission_config import MissionConfig
 from husky_sim.navigation.open_loop import RunResult, base_metrics, log_tick
 from husky_sim.planning.routes import Route, load_route
-from husky_sim.recording.metrics import TrajectoryLog, write_metrics
+from husky_sim.recording.outputs import TrajectoryLog, write_metrics
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.sensors.gnss import FixStatus, NavSatFix
 from husky_sim.sensors.imu import ImuReading

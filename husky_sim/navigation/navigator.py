@@ -33,7 +33,7 @@ from husky_sim.errors import InputError
 from husky_sim.navigation.local_paths import escape_path, trim, truncate
 from husky_sim.navigation.mission import WaypointMission
 from husky_sim.navigation.mission_config import NavigatorConfig
-from husky_sim.navigation.perception import Perception, SweepPerception
+from husky_sim.navigation.sweep_perception import Perception, SweepPerception
 from husky_sim.planning.rrt import RrtResult, plan_rrt_on_map
 from husky_sim.planning.smoothing import decimate, smooth_path
 from husky_sim.recording.plan_log import log_plan

@@ -13,7 +13,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from husky_sim.recording.metrics import TrajectoryLog, write_metrics
+from husky_sim.recording.outputs import TrajectoryLog, write_metrics
 from husky_sim.recording.rerun import RerunRecorder
 from husky_sim.scenario import ScenarioConfig, command_at
 from husky_sim.sensors.suite import attach_sensors

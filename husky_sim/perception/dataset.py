@@ -228,7 +228,7 @@ def _shard_summary(arrays: dict[str, np.ndarray]) -> dict[str, object]:
 def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool = True) -> dict:
     """Write one shard per world and `manifest.json` into `out_dir`; returns the manifest.
     progress: a bar of worlds done on a terminal's stderr (never in logs)."""
-    from husky_sim.recording.metrics import atomic_write_bytes, atomic_write_text
+    from husky_sim.recording.outputs import atomic_write_bytes, atomic_write_text
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():

@@ -27,8 +27,8 @@ from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.perception.dataset import Scan, iter_scans, read_manifest
 from husky_sim.perception.geometric import GeometricClassifier
-from husky_sim.perception.metrics import ConfusionCounts, best_f1_threshold, score
 from husky_sim.perception.network import NetworkConfig, TraversabilityNetwork, save_network
+from husky_sim.perception.scores import ConfusionCounts, best_f1_threshold, score
 from husky_sim.perception.voxels import FEATURE_CHOICES, Voxelization
 from husky_sim.progress import progress_bar
 from husky_sim.sim.semantics import CLASS_IDS

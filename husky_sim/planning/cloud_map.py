@@ -9,7 +9,7 @@ samples, at most `edge_resolution` apart, are.
 The map rasterises both clouds on a grid (`grid_resolution`, 0.2 m) with one Euclidean distance
 transform per cloud. Each cell gets a sound code (surely valid, surely invalid, or unsure); a
 point in an unsure cell is settled by its own offset and a witness point, then by an exact scan
-of the neighbouring cells. The queries are compiled loops (planning/kernels.py): a KD-tree
+of the neighbouring cells. The queries are compiled loops (planning/map_kernels.py): a KD-tree
 call costs 20-50 us here (scipy 1.17), far too much for the thousands of small queries of one
 RRT plan. Answers equal plain KD-tree queries on the downsampled clouds (tests/test_rrt.py
 checks this); only the time differs. `clearance` (exact distances) uses a KD-tree.
@@ -39,12 +39,12 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from husky_sim.errors import InputError
-from husky_sim.planning import kernels
+from husky_sim.planning import map_kernels
 
-# Cell codes (bit flags, kernels.py): BLOCKED surely within the obstacle radius, UNSUPPORTED
+# Cell codes (bit flags, map_kernels.py): BLOCKED surely within the obstacle radius, UNSUPPORTED
 # surely no traversable point within the support radius, the UNSURE ones undecided by the cell.
-BLOCKED, CLEARANCE_UNSURE = kernels.BLOCKED, kernels.CLEARANCE_UNSURE
-UNSUPPORTED, SUPPORT_UNSURE = kernels.UNSUPPORTED, kernels.SUPPORT_UNSURE
+BLOCKED, CLEARANCE_UNSURE = map_kernels.BLOCKED, map_kernels.CLEARANCE_UNSURE
+UNSUPPORTED, SUPPORT_UNSURE = map_kernels.UNSUPPORTED, map_kernels.SUPPORT_UNSURE
 Point = tuple[float, float] | np.ndarray  # world xy, m
 INCLUDE_LIMIT = 10.0  # m: start/goal farther than this beyond the clouds' box stay off the grid
 
@@ -197,7 +197,7 @@ class CloudMap:
         self.codes = codes.reshape(-1)
 
     def _build_grid(self) -> None:
-        """The tuple the compiled queries read (planning/kernels.py), obstacle points included
+        """The tuple the compiled queries read (planning/map_kernels.py), obstacle points included
         cell by cell (sorted by grid cell, with each cell's first index)."""
         rows, columns = self._cells(self.obstacle_points)
         rows = np.clip(rows, 0, self.shape[0] - 1)
@@ -255,7 +255,7 @@ class CloudMap:
     def valid(self, points: np.ndarray, rule: StartRule | None = None) -> np.ndarray:
         """Validity (support and clearance) of each point (K, 2)."""
         points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=np.float64))[:, :2])
-        return kernels.points_valid(points, self.grid, rule_tuple(rule))
+        return map_kernels.points_valid(points, self.grid, rule_tuple(rule))
 
     # ---- segments -------------------------------------------------------------------------
 
@@ -268,7 +268,7 @@ class CloudMap:
     def segment_valid(self, start: Point, end: Point, rule: StartRule | None = None) -> bool:
         """Whether every sample of start -> end (start excluded) is valid."""
         return bool(
-            kernels.segment_valid(
+            map_kernels.segment_valid(
                 float(start[0]),
                 float(start[1]),
                 float(end[0]),
@@ -285,13 +285,13 @@ class CloudMap:
         """Validity (K,) of each segment starts[i] -> ends[i] (ends may be one shared point)."""
         starts = np.ascontiguousarray(np.atleast_2d(np.asarray(starts, dtype=np.float64)))
         ends = np.ascontiguousarray(np.atleast_2d(np.asarray(ends, dtype=np.float64)))
-        return kernels.segments_valid(
+        return map_kernels.segments_valid(
             starts, ends, self.edge_resolution, self.grid, rule_tuple(rule)
         )
 
 
 def rule_tuple(rule: StartRule | None) -> tuple[bool, float, float, float, float, float]:
-    """A start rule as the compiled queries read it (planning/kernels.py)."""
+    """A start rule as the compiled queries read it (planning/map_kernels.py)."""
     if rule is None:
         return (False, 0.0, 0.0, 0.0, 0.0, -1.0)
     return (

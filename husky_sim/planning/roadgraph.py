@@ -29,7 +29,7 @@ import numpy as np
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
-from husky_sim.planning.osm import Building, OsmMap
+from husky_sim.maps.osm import Building, OsmMap
 
 _ENDPOINT_TOLERANCE_M = 0.01
 _WEIGHT = "length_m"

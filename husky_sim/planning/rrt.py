@@ -20,7 +20,7 @@ The start: support is waived within epsilon of it, and a start inside the obstac
 robot brushed past something) may only move away: within robot_radius of it a point is accepted
 when no closer to an obstacle than the start itself (`start_escape`).
 
-Speed: the single-tree search is one compiled loop (kernels.grow_tree) over the map's compiled
+Speed: the single-tree search is one compiled loop (map_kernels.grow_tree) over the map's compiled
 queries; RRT-Connect stays in Python over the same queries.
 """
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from husky_sim.planning import kernels
+from husky_sim.planning import map_kernels
 from husky_sim.planning.cloud_map import CloudMap, StartRule, as_point, rule_tuple
 from husky_sim.planning.planner_config import RrtConfig  # re-exported
 
@@ -237,7 +237,7 @@ def _grow(
     config: RrtConfig,
     rule: StartRule | None,
 ) -> tuple[int, bool, int]:
-    """Single-tree RRT with goal connection (kernels.grow_tree); (end node, reached, iterations).
+    """Single-tree RRT with goal connection (map_kernels.grow_tree): (end, reached, iterations).
 
     All max_iterations targets are drawn up front (two uniform draws each: goal or not, which
     traversable point), so the random stream consumed never depends on the tree.
@@ -248,7 +248,7 @@ def _grow(
     # Scaled uniforms, not rng.integers: the latter costs ~40 us a call here.
     targets = points[(rng.random(count) * len(points)).astype(np.intp)]
     targets[use_goal] = goal
-    size, end, reached, iterations = kernels.grow_tree(
+    size, end, reached, iterations = map_kernels.grow_tree(
         tree.xs,
         tree.ys,
         tree.parents,

@@ -13,7 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from husky_sim.planning.osm import OsmMap
+from husky_sim.maps.osm import OsmMap
 from husky_sim.planning.roadgraph import GlobalPath
 
 _ROAD_WIDTH_PT = {"service": 3.0, "residential": 3.5, "pedestrian": 2.5}

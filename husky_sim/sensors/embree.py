@@ -255,7 +255,7 @@ class EmbreeScene:
 
     @property
     def handle(self) -> int:
-        """The RTCScene pointer, for kernels."""
+        """The RTCScene pointer, for ray_kernels."""
         if not self.committed:
             raise RuntimeError("EmbreeScene: commit() before querying")
         return int(self._scene)

@@ -19,7 +19,7 @@ raycaster's own ray engine; the geom that encloses the sensor (its own housing, 
 parity of surface crossings along the sensor axes) is left out.
 
 Backends (`LidarConfig.backend`, husky_sim.sensors.lidar_config): `scene` casts on the
-raycaster's ray engine (the direct Embree binding: kernels.trace_sweep, one part per core; the
+raycaster's ray engine (the direct Embree binding: ray_kernels.trace_sweep, one part per core; the
 Open3D fallback: fill, cast, measure in one part), `mujoco` through mj_multiRay (the reference).
 """
 
@@ -34,7 +34,7 @@ import numpy as np
 from scipy import ndimage, special
 
 from husky_sim.errors import InputError
-from husky_sim.sensors import kernels
+from husky_sim.sensors import ray_kernels
 from husky_sim.sensors.lidar_config import LidarConfig
 from husky_sim.sensors.ray_engines import RayEngine, count_crossings, same_engine
 from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
@@ -121,8 +121,8 @@ class Lidar:
     listed, column by column (the firing order, so `t` never decreases along the cloud); the
     rays the robot's own body blocks (`self_occluded`, fixed by the mount) are never cast.
     Range noise is drawn for every ray id, hit or not, so both backends put the same noise on
-    the same ray. The sweep is cast in one part per raycaster thread (kernels.trace_sweep:
-    fill, Embree, range; then kernels.write_points), each part's points written where its
+    the same ray. The sweep is cast in one part per raycaster thread (ray_kernels.trace_sweep:
+    fill, Embree, range; then ray_kernels.write_points), each part's points written where its
     rays start and closed up afterwards: the cloud is the same bytes for any thread count.
     """
 
@@ -276,7 +276,7 @@ class Lidar:
             )
         if np.any(twist):
             # Constant twist over the sweep: column j fired T - t_j seconds before `stamp`.
-            return kernels.sweep_axes(
+            return ray_kernels.sweep_axes(
                 position, rotation, twist[:3], twist[3:], self._elapsed, self._column_axes
             )
         # World direction of ring b, column j: cos(alt_b) h_j + sin(alt_b) u, h_j being the
@@ -302,7 +302,7 @@ class Lidar:
         engine = self.raycaster.engine
         if not engine.fused:
             return self._trace_unfused(part, sweep, draws, rows)
-        measured = kernels.trace_sweep(
+        measured = ray_kernels.trace_sweep(
             engine.intersect8,
             engine.handle,
             *part,
@@ -330,14 +330,14 @@ class Lidar:
         """_trace on an engine without compiled sweep kernels: fill, cast (Raycaster.cast_raw)
         and measure the rays of the part, then write their points."""
         first, last = part
-        kernels.fill_rays(self._rays, first, last, *sweep, *self._beams)
+        ray_kernels.fill_rays(self._rays, first, last, *sweep, *self._beams)
         self.raycaster.cast_raw(
             self._rays[first:last],
             self._distance[first:last],
             self._geometry[first:last],
             self._normal[first:last],
         )
-        measured = kernels.measure_ranges(
+        measured = ray_kernels.measure_ranges(
             self._distance, first, last, draws, self._cast, *self._range_model, self._measured
         )
         return self._write(part, rows, measured)
@@ -352,21 +352,21 @@ class Lidar:
         """The sweep through mj_multiRay (one call per column's origin), its points written
         into rows; the count of points."""
         count = len(self._cast)
-        kernels.fill_rays(self._rays, 0, count, *sweep, *self._beams)
+        ray_kernels.fill_rays(self._rays, 0, count, *sweep, *self._beams)
         hits = self.raycaster.cast_exact(data, self._rays[:, :3], self._rays[:, 3:])
         self._distance[:] = hits.distance
         self._geometry[:] = self.raycaster.geometry_of_geom[hits.geom_id]
         self._normal[:] = hits.normal
-        measured = kernels.measure_ranges(
+        measured = ray_kernels.measure_ranges(
             self._distance, 0, count, draws, self._cast, *self._range_model, self._measured
         )
         return self._write((0, count), rows, measured)
 
     def _write(self, part: tuple[int, int], rows: np.ndarray, measured: int) -> int:
-        """Points of the measured rays part[0] .. part[1] - 1 (kernels.write_points) from
+        """Points of the measured rays part[0] .. part[1] - 1 (ray_kernels.write_points) from
         rows[part[0]] on; their count (`measured`, checked)."""
         first, last = part
-        written = kernels.write_points(
+        written = ray_kernels.write_points(
             rows[first:last],
             first,
             last,
@@ -399,7 +399,7 @@ def _terrain_slope_table(
     model: mujoco.MjModel, raycaster: Raycaster, config: LidarConfig
 ) -> tuple[np.uint32, np.ndarray, np.ndarray]:
     """(geometry id, flat flags (rows, columns) uint8, grid) of the first axis-aligned
-    heightfield in the scene, for kernels.write_points; a table that matches no geometry when
+    heightfield in the scene, for ray_kernels.write_points; a table that matches no geometry when
     there is none or slope_scale_m is 0.
 
     The heights are smoothed with a Gaussian of sigma slope_scale_m and the slope of the smoothed
@@ -470,6 +470,6 @@ def _self_occluded_rays(
     distance = np.empty(len(rays), dtype=np.float32)
     geometry = np.empty(len(rays), dtype=np.uint32)
     normal = np.empty((len(rays), 3), dtype=np.float32)
-    no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+    no_planes = (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
     same_engine(engine, meshes).cast(rays, *no_planes, distance, geometry, normal)
     return np.isfinite(distance)

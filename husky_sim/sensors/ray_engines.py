@@ -11,7 +11,7 @@ given, planes after them, unit normal):
   where the direct binding cannot load (another OS or architecture, a missing or different
   libembree4). Open3D is imported only when this engine is built. It holds the GIL for a cast
   but spreads each cast over the cores itself. Planes are met exactly by the same kernel
-  (kernels.nearest_planes) after Open3D's cast (kernels.merge_planes).
+  (ray_kernels.nearest_planes) after Open3D's cast (ray_kernels.merge_planes).
 
 Both run Embree in robust mode over the same float32 triangles: distances agree within float32
 rounding (~1e-6 m), geometry ids everywhere but at grazing hits (a ray through a shared edge or
@@ -34,7 +34,7 @@ from typing import Protocol
 import numpy as np
 
 from husky_sim.errors import InputError
-from husky_sim.sensors import kernels
+from husky_sim.sensors import ray_kernels
 from husky_sim.sensors.embree import MISS, EmbreeScene, EmbreeUnavailableError
 
 ENGINE_VARIABLE = "HUSKY_SIM_RAY_ENGINE"
@@ -64,7 +64,7 @@ class RayEngine(Protocol):
         geometry: np.ndarray,
         normal: np.ndarray,
     ) -> None:
-        """Nearest hits of rays float32 (N, 6) on the meshes and the planes (kernels.PLANE_ROW
+        """Nearest hits of rays float32 (N, 6) on the meshes and the planes (ray_kernels.PLANE_ROW
         rows, ids plane_geometry), in place: distance float32 (N,) (inf: none), geometry id
         uint32 (N,) (MISS: none), unit normal float32 (N, 3) (zero: none)."""
         ...
@@ -95,8 +95,8 @@ class EmbreeEngine:
         geometry: np.ndarray,
         normal: np.ndarray,
     ) -> None:
-        """See RayEngine.cast (kernels.cast_with_planes; rays contiguous)."""
-        kernels.cast_with_planes(
+        """See RayEngine.cast (ray_kernels.cast_with_planes; rays contiguous)."""
+        ray_kernels.cast_with_planes(
             self.intersect8,
             self.handle,
             rays,
@@ -139,7 +139,7 @@ class Open3dEngine:
         geometry: np.ndarray,
         normal: np.ndarray,
     ) -> None:
-        """See RayEngine.cast (Open3D's cast_rays, then kernels.merge_planes)."""
+        """See RayEngine.cast (Open3D's cast_rays, then ray_kernels.merge_planes)."""
         rays = np.ascontiguousarray(rays, dtype=np.float32)
         if len(rays):
             hits = self.scene.cast_rays(self._tensor(rays))
@@ -147,7 +147,9 @@ class Open3dEngine:
             geometry[:] = hits["geometry_ids"].numpy()
             normal[:] = hits["primitive_normals"].numpy()
             normal[geometry == MISS] = 0.0
-        kernels.merge_planes(rays, 0, len(rays), planes, plane_geometry, distance, geometry, normal)
+        ray_kernels.merge_planes(
+            rays, 0, len(rays), planes, plane_geometry, distance, geometry, normal
+        )
 
 
 def requested_engine() -> str:
@@ -205,7 +207,7 @@ def count_crossings(
     edge or vertex counts one crossing there; odd counts put the origin inside a closed mesh."""
     rays = np.array(rays, dtype=np.float32).reshape(-1, 6)
     count = np.zeros(len(rays), dtype=np.int64)
-    no_planes = (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+    no_planes = (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
     active = np.arange(len(rays))
     for _ in range(max_crossings):
         if active.size == 0:

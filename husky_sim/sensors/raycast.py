@@ -4,7 +4,7 @@
 cylinders, capsules, spheres, ellipsoids and meshes) into one triangle scene, once per world,
 at the geom poses of the given `MjData`, on a ray engine (husky_sim.sensors.ray_engines: the
 direct Embree binding, or Open3D's ray caster where that cannot load; `engine_name` says
-which); planes are intersected exactly (kernels.nearest_planes, one-sided and unbounded at
+which); planes are intersected exactly (ray_kernels.nearest_planes, one-sided and unbounded at
 size 0 as in MuJoCo) and Embree's rays stop at them: a world-sized quad made the Embree cast
 ~15 % slower, tiles of it slower still (measured, obstacle_course). Curved primitives are
 tessellated so that the surface lies within `tolerance_m` of MuJoCo's exact primitive (a few
@@ -30,7 +30,7 @@ from typing import NamedTuple, TypeVar
 import mujoco
 import numpy as np
 
-from husky_sim.sensors import kernels
+from husky_sim.sensors import ray_kernels
 from husky_sim.sensors.embree import MISS
 from husky_sim.sensors.ray_engines import RayEngine, build_engine
 from husky_sim.sim.semantics import GeomSemantics
@@ -75,8 +75,8 @@ class Raycaster:
         # Worker threads of `map` (0: one per core this process may use).
         self.threads = threads if threads > 0 else len(os.sched_getaffinity(0))
         self._pool: ThreadPoolExecutor | None = None
-        # Exact planes: kernels.nearest_planes rows and their geometry ids (after the meshes').
-        self.planes = planes or (np.zeros((0, kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+        # Exact planes: ray_kernels.nearest_planes rows and their geometry ids (after the meshes').
+        self.planes = planes or (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
         # geom id -> geometry id; the extra last entry (reached by geom -1) is a miss.
         self.geometry_of_geom = np.full(model.ngeom + 1, MISS, dtype=np.uint32)
         self.geometry_of_geom[geom_of_geometry] = np.arange(geom_of_geometry.size)
@@ -132,7 +132,7 @@ class Raycaster:
             triangle_count += int(triangles.shape[0])
         scene = build_engine(meshes, engine)
         # Planes are intersected exactly, under the ids that follow the meshes'.
-        plane_rows = np.zeros((len(planes), kernels.PLANE_ROW))
+        plane_rows = np.zeros((len(planes), ray_kernels.PLANE_ROW))
         plane_ids = np.arange(len(geom_of_geometry), len(geom_of_geometry) + len(planes))
         for row, (geom_id, plane) in enumerate(planes):
             plane_rows[row] = plane
@@ -261,7 +261,7 @@ class Raycaster:
 
 
 def _plane_row(model: mujoco.MjModel, posed: mujoco.MjData, geom_id: int) -> np.ndarray:
-    """A plane geom as a kernels.nearest_plane row: centre, x, y and normal axes, half sizes."""
+    """A plane geom as a ray_kernels.nearest_plane row: centre, x, y and normal axes, half sizes."""
     axes = posed.geom_xmat[geom_id].reshape(3, 3)
     size = model.geom_size[geom_id]
     return np.concatenate(

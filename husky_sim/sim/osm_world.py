@@ -21,12 +21,11 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from husky_sim.planning.osm import Building, OsmMap, load_osm
+from husky_sim.maps.osm import Building, OsmMap
 from husky_sim.sim.semantics import CLASS_COLORS, GROUND_CLASSES
 from husky_sim.sim.world_config import DEFAULT_SIZES, ReferenceConfig, TerrainConfig, WorldConfig
 
@@ -97,17 +96,6 @@ def campus_world_config(
         reference=ReferenceConfig(osm_map.frame.latitude, osm_map.frame.longitude),
         terrain=TerrainConfig(type="flat", surface="grass"),
     )
-
-
-def build_osm_world(osm_path: str | Path, margin_m: float = 20.0):
-    """The Husky in a flat world built from the OSM file at `osm_path` (default frame: the
-    thesis reference). Returns (World, OsmMap)."""
-    from husky_sim.sim.world import build_world  # world.py will import this module
-
-    osm_map = load_osm(osm_path)
-    world = build_world(campus_world_config(osm_map, margin_m, Path(osm_path).stem))
-    add_osm_features(world.spec, world.geom_classes, osm_map, world.ground_height)
-    return world, osm_map
 
 
 def convex_pieces(polygon: np.ndarray) -> list[list[int]]:

@@ -16,7 +16,10 @@ import mujoco
 import numpy as np
 
 from husky_sim.errors import InputError
+from husky_sim.geo import LocalFrame
+from husky_sim.maps.osm import load_osm
 from husky_sim.sim.husky import HUSKY_XML, ROOT_BODY
+from husky_sim.sim.osm_world import add_osm_features, campus_world_config
 from husky_sim.sim.semantics import CLASS_COLORS, CLASS_IDS, GROUND_CLASSES, GeomSemantics
 from husky_sim.sim.terrain import HeightGrid, make_height_grid
 from husky_sim.sim.world_config import ObstacleConfig, WorldConfig
@@ -102,12 +105,17 @@ def build_world(config: WorldConfig) -> World:
     return world
 
 
+def build_osm_world(osm_path: str | Path, margin_m: float = 20.0):
+    """The Husky in a flat world built from the OSM file at `osm_path` (default frame: the
+    thesis reference). Returns (World, OsmMap)."""
+    osm_map = load_osm(osm_path)
+    world = build_world(campus_world_config(osm_map, margin_m, Path(osm_path).stem))
+    add_osm_features(world.spec, world.geom_classes, osm_map, world.ground_height)
+    return world, osm_map
+
+
 def _add_osm(config: WorldConfig, builder: _Builder, world: World) -> None:
     """Buildings, roads, parkings and trees of the world's OSM extract."""
-    from husky_sim.geo import LocalFrame
-    from husky_sim.planning.osm import load_osm
-    from husky_sim.sim.osm_world import add_osm_features
-
     path = Path(config.osm)
     if not path.is_absolute():
         path = Path(config.base_dir) / path

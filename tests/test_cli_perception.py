@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from husky_sim.cli.perception import add_perception_parsers, run_perception_command
 from husky_sim.errors import InputError
-from husky_sim.perception.commands import add_perception_parsers, run_perception_command
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"
 

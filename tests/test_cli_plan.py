@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from husky_sim.cli.plan import add_plan_parser, cmd_plan
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
-from husky_sim.planning.plan_cli import add_plan_parser, cmd_plan
 
 CAMPUS = Path(__file__).resolve().parents[1] / "worlds" / "campus" / "campus.osm"
 

@@ -238,7 +238,7 @@ def _classify(args: argparse.Namespace) -> int:
     import numpy as np
 
     from husky_sim.perception.traversability import TraversabilityClassifier
-    from husky_sim.recording.metrics import atomic_write_bytes
+    from husky_sim.recording.outputs import atomic_write_bytes
 
     if args.backend not in BACKENDS:
         raise InputError(f"--backend: expected one of {', '.join(BACKENDS)}, got {args.backend!r}")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from husky_sim.errors import InputError
-from husky_sim.perception.metrics import ConfusionCounts, best_f1_threshold, score
+from husky_sim.perception.scores import ConfusionCounts, best_f1_threshold, score
 
 
 def test_counts_and_scores_by_hand() -> None:

@@ -64,7 +64,7 @@ def add_goal_arguments(parser: argparse.ArgumentParser) -> None:
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan, print length and node count, write global_path.csv and route.png; 0 on success.
     Bad input raises InputError."""
-    from husky_sim.planning.osm import load_osm
+    from husky_sim.maps.osm import load_osm
     from husky_sim.planning.roadgraph import build_road_graph, snap_target, write_path_csv
     from husky_sim.recording.map_plot import plot_map
 

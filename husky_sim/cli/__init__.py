@@ -21,9 +21,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from husky_sim import __version__
+from husky_sim.cli.perception import add_perception_parsers
+from husky_sim.cli.plan import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_parser
 from husky_sim.errors import InputError
-from husky_sim.perception.commands import add_perception_parsers
-from husky_sim.planning.plan_cli import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_parser
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXPERIMENTS = ("controllers", "route", "campus", "obstacles")
@@ -121,7 +121,7 @@ WORLD_HELP = "world: name or path (see `husky-sim worlds`)"
 
 
 def _add_goto_parser(verbs: argparse._SubParsersAction) -> None:
-    """`goto` (run by husky_sim.navigation.goto.cmd_goto)."""
+    """`goto` (run by husky_sim.cli.goto.cmd_goto)."""
     goto = verbs.add_parser(
         "goto", help="plan over the OSM roads from the GNSS fix and drive there"
     )
@@ -351,7 +351,7 @@ def _cmd_scan(args: argparse.Namespace) -> int:
         raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
     import numpy as np
 
-    from husky_sim.recording.metrics import atomic_write_bytes
+    from husky_sim.recording.outputs import atomic_write_bytes
     from husky_sim.recording.scan_plot import plot_scan_birdseye
     from husky_sim.sensors.lidar import Lidar, LidarConfig
     from husky_sim.sensors.raycast import Raycaster
@@ -500,13 +500,13 @@ _VERBS = {
 
 
 def _goto(args: argparse.Namespace) -> int:
-    from husky_sim.navigation.goto import cmd_goto
+    from husky_sim.cli.goto import cmd_goto
 
     return _report(cmd_goto(args))
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from husky_sim.planning.plan_cli import cmd_plan
+    from husky_sim.cli.plan import cmd_plan
 
     return cmd_plan(args)
 
