@@ -14,13 +14,22 @@
           <geom type="cylinder" size="0.1651 0.05715" zaxis="0 1 0" material="tyre_rubber"/>
         </default>
       </default>
+      <!-- Contact bits (README, "Contact"): bit 1 is everything; bit 2 is the heightfield terrain
+           (world.py gives it contype 2, conaffinity 0). The hull geoms take both; the wheels
+           touch the heightfield only through their terrain spheres, everything else through
+           their ellipsoids. -->
       <default class="collision">
-        <geom group="3" density="0" mass="0"/>
+        <geom group="3" density="0" mass="0" conaffinity="3"/>
       </default>
       <default class="wheel">
         <joint type="hinge" axis="0 1 0" damping="0.05" armature="0.3" frictionloss="0.05"/>
         <geom type="ellipsoid" size="0.1651 0.05715 0.1651" group="3"
               mass="2.637" condim="3" friction="1.0 0.005 0.0001" rgba="0.1 0.1 0.1 1"/>
+        <!-- The wheel against a heightfield: a massless sphere of the wheel radius, which
+             MuJoCo collides with each terrain prism as a point (GJK, no EPA). -->
+        <default class="terrain_tyre">
+          <geom type="sphere" size="0.1651" mass="0" contype="0" conaffinity="2"/>
+        </default>
       </default>
     </default>
   </default>
@@ -71,26 +80,31 @@
       <camera name="chase_camera" pos="-3.0 0 1.8" xyaxes="0 -1 0 0.45 0 0.89" fovy="60" mode="trackcom"/>
 
       <!-- Wheels: wheelbase 0.512 m, track 0.55 m, radius 0.1651 m, width 0.1143 m. Each has
-           its collision ellipsoid (group 3, all of the wheel's mass) and a massless tyre
+           its collision ellipsoid (group 3, all of the wheel's mass), a massless terrain sphere
+           of the same radius that touches only heightfields (group 3), and a massless tyre
            cylinder of the same radius and width that only the renderers see (group 2). -->
       <body name="front_left_wheel" pos="0.256 0.275 0.1651">
         <joint name="front_left_wheel" class="wheel"/>
         <geom name="front_left_wheel" class="wheel"/>
+        <geom name="front_left_wheel_terrain" class="terrain_tyre"/>
         <geom name="front_left_wheel_visual" class="tyre"/>
       </body>
       <body name="front_right_wheel" pos="0.256 -0.275 0.1651">
         <joint name="front_right_wheel" class="wheel"/>
         <geom name="front_right_wheel" class="wheel"/>
+        <geom name="front_right_wheel_terrain" class="terrain_tyre"/>
         <geom name="front_right_wheel_visual" class="tyre"/>
       </body>
       <body name="rear_left_wheel" pos="-0.256 0.275 0.1651">
         <joint name="rear_left_wheel" class="wheel"/>
         <geom name="rear_left_wheel" class="wheel"/>
+        <geom name="rear_left_wheel_terrain" class="terrain_tyre"/>
         <geom name="rear_left_wheel_visual" class="tyre"/>
       </body>
       <body name="rear_right_wheel" pos="-0.256 -0.275 0.1651">
         <joint name="rear_right_wheel" class="wheel"/>
         <geom name="rear_right_wheel" class="wheel"/>
+        <geom name="rear_right_wheel_terrain" class="terrain_tyre"/>
         <geom name="rear_right_wheel_visual" class="tyre"/>
       </body>
     </body>

@@ -25,6 +25,10 @@ from husky_sim.sim.terrain import HeightGrid, make_height_grid
 from husky_sim.sim.world_config import ObstacleConfig, WorldConfig
 
 GEOM = mujoco.mjtGeom
+# The heightfield's contact bit (contype 2, conaffinity 0): only geoms with bit 2 in their
+# conaffinity touch it, i.e. the Husky's hull and its wheels' terrain spheres, never the wheels'
+# ellipsoids (assets/husky/README.md, "Contact").
+HEIGHTFIELD_CONTYPE = 2
 
 
 @dataclass(frozen=True)
@@ -237,6 +241,8 @@ class _Builder:
             hfieldname="terrain",
             pos=[0, 0, low],
             friction=friction,
+            contype=HEIGHTFIELD_CONTYPE,
+            conaffinity=0,
         )
 
     def add_obstacle(self, index: int, obstacle: PlacedObstacle, ground: float) -> None:
