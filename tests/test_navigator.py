@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+import husky_sim
 from husky_sim.cli import main
 
 
@@ -131,9 +132,6 @@ def test_truncate_keeps_the_first_metres_of_a_path():
 def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path):
     """Continuous mode: the periodic plans around a walled-in waypoint are not attempts, so
     the stall timeout is what ends the circling; the next waypoint is then reached."""
-    from husky_sim.navigation.navigator import run_navigation
-    from husky_sim.scenario import load_scenario
-
     walls = ", ".join(
         f"{{type: wall, pos: [{x}, {y}], yaw: {yaw}, size: [7.3, 0.3, 1.5]}}"
         for x, y, yaw in ((5, 3.5, 0), (5, -3.5, 0), (1.5, 0, 90), (8.5, 0, 90))
@@ -148,19 +146,20 @@ def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path)
         )
     )
     (tmp_path / "walled.yaml").write_text(text)
-    result, navigator = run_navigation(
-        load_scenario(tmp_path / "walled.yaml"), tmp_path / "out", record=False
-    )
+    result = husky_sim.run(tmp_path / "walled.yaml")
     metrics = result.metrics
-    assert metrics["success"] and metrics["collisions"] == 0
-    assert metrics["waypoints_skipped"] == 1 and metrics["waypoints_reached"] == 1
-    skips = [(t, note) for t, note in navigator.state_log if "skipped waypoint 1" in note]
-    assert len(skips) == 1 and "not 1 m closer in" in skips[0][1]
-    stalled_s = float(skips[0][1].split(" closer in ")[1].split(" s")[0])
+    assert metrics.success and metrics.collisions == 0
+    assert metrics.waypoints_skipped == 1 and metrics.waypoints_reached == 1
+    skips = [event for event in result.events if event.kind == "skip"]
+    assert len(skips) == 1 and skips[0].data["waypoint"] == 1
+    why = skips[0].data["why"]
+    assert why.startswith("not 1 m closer in ")
+    stalled_s = float(why.split(" closer in ")[1].split(" s")[0])
     assert 20.0 <= stalled_s < 25.0  # the first plan after the 20 s timeout
-    assert metrics["skips"] == [
-        {"waypoint": 1, "t": round(skips[0][0], 2), "why": skips[0][1].split(": ", 1)[1]}
-    ]
+    assert skips[0].data["t"] == round(skips[0].t, 2)
+    assert [dict(skip) for skip in metrics.skips] == [skips[0].data]
+    states = [event.text for event in result.events if event.kind == "state"]
+    assert f"navigator: plan skipped waypoint 1: {why}" in states
 
 
 @pytest.mark.slow

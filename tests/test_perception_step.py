@@ -12,6 +12,7 @@ from husky_sim.navigation.sweep_perception import SweepPerception
 from husky_sim.types import Pose2D
 
 LIDAR_HEIGHT = 0.7
+MOUNT = np.array([0.0, 0.0, LIDAR_HEIGHT])  # the LiDAR above the base's origin
 
 
 def sweep(stamp: float, xyz: np.ndarray) -> SimpleNamespace:
@@ -51,8 +52,8 @@ def test_to_world_turns_and_lifts_the_points_with_the_estimated_pose():
 
 def test_a_rock_lost_under_the_lowest_beam_is_recalled_and_caps_the_rings():
     rock = np.array([[2.5 + dx, dy, 0.25 - LIDAR_HEIGHT] for dx in (0, 0.1) for dy in (0, 0.1)])
-    config = NavigatorConfig(lidar_height_m=LIDAR_HEIGHT)
-    perception = SweepPerception(config, HeightClassifier(), np.zeros(3))
+    config = NavigatorConfig()
+    perception = SweepPerception(config, HeightClassifier(), MOUNT)
     first = perception.perceive(sweep(1.0, np.vstack([ground_rings(1.7), rock])), Pose2D(0, 0, 0))
     assert len(first.obstacles) == 4
     # 1.5 m on, the rock is 1 m ahead: under the lowest beam, not in this sweep at all.
@@ -70,11 +71,7 @@ def test_a_rock_lost_under_the_lowest_beam_is_recalled_and_caps_the_rings():
     unused = SimpleNamespace(stamp=2.0, points=None)  # classifying it would raise
     assert perception.perceive(unused, moved) is second
     # Without memory (the thesis), the rock is gone.
-    forgetful = SweepPerception(
-        NavigatorConfig(lidar_height_m=LIDAR_HEIGHT, blind_memory_s=0.0),
-        HeightClassifier(),
-        np.zeros(3),
-    )
+    forgetful = SweepPerception(NavigatorConfig(blind_memory_s=0.0), HeightClassifier(), MOUNT)
     forgetful.perceive(sweep(1.0, np.vstack([ground_rings(1.7), rock])), Pose2D(0, 0, 0))
     assert len(forgetful.perceive(sweep(2.0, ground_rings(1.7)), moved).obstacles) == 0
 
@@ -105,12 +102,10 @@ def test_a_crown_over_open_ground_does_not_block_but_its_trunk_does():
     crown = np.column_stack([4 + 1.5 * np.cos(angle), 1.5 * np.sin(angle), np.full(60, 1.5)])
     trunk = np.column_stack([np.full(5, 4.0), np.zeros(5), np.linspace(-0.6, 1.0, 5)])
     cloud = sweep(1.0, np.vstack([ground, crown, trunk]))
-    config = NavigatorConfig(lidar_height_m=LIDAR_HEIGHT)
-    seen = SweepPerception(config, HeightClassifier(), np.zeros(3)).perceive(cloud, Pose2D(0, 0, 0))
+    config = NavigatorConfig()
+    seen = SweepPerception(config, HeightClassifier(), MOUNT).perceive(cloud, Pose2D(0, 0, 0))
     # Crown points are 2.2 m up (1.5 + 0.7): left out; so are the trunk's above 1.2 m.
     np.testing.assert_allclose(np.sort(seen.obstacles[:, 2]), [0.1, 0.5, 0.9], atol=1e-6)
-    thesis = NavigatorConfig(lidar_height_m=LIDAR_HEIGHT, max_obstacle_height_m=0.0)
-    every = SweepPerception(thesis, HeightClassifier(), np.zeros(3)).perceive(
-        cloud, Pose2D(0, 0, 0)
-    )
+    thesis = NavigatorConfig(max_obstacle_height_m=0.0)
+    every = SweepPerception(thesis, HeightClassifier(), MOUNT).perceive(cloud, Pose2D(0, 0, 0))
     assert len(every.obstacles) == 60 + 5

@@ -2,6 +2,7 @@
 
 import builtins
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -103,3 +104,16 @@ def test_the_cli_lets_other_import_errors_through(monkeypatch):
     monkeypatch.setitem(cli._VERBS, "worlds", broken)
     with pytest.raises(ImportError, match="something"):
         cli.main(["worlds"])
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback():
+    # `true` exits before husky-sim writes: every write meets a closed pipe (EPIPE).
+    result = subprocess.run(
+        f"'{sys.executable}' -m husky_sim.cli worlds | true; exit ${{PIPESTATUS[0]}}",
+        shell=True,
+        executable="/bin/bash",
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert (result.returncode, result.stderr) == (0, "")

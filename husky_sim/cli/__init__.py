@@ -179,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("husky-sim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # `husky-sim worlds | head`: the reader left; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except (ImportError, OSError) as error:
         from husky_sim.system import system_library_error
 
@@ -187,9 +190,6 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"husky-sim {args.verb}: error: {missing}", file=sys.stderr)
         return EXIT_INVALID
-    except BrokenPipeError:  # `husky-sim worlds | head`: the reader left; say nothing more
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
 
 
 def _seeded(scenario, seed: int | None):
@@ -205,28 +205,27 @@ def _out_dir(args: argparse.Namespace, scenario) -> Path:
 
 
 def _report(result) -> int:
+    """Print a run's summary (husky_sim.results.RunResult); the exit code it stands for."""
     metrics = result.metrics
-    print(f"scenario        {metrics['scenario']} (seed {metrics['seed']})")
-    print(f"result          {'success' if metrics['success'] else 'FAILED'}: {metrics['reason']}")
+    print(f"scenario        {metrics.scenario} (seed {metrics.seed})")
+    print(f"result          {'success' if metrics.success else 'FAILED'}: {metrics.reason}")
     print(
-        f"simulated       {metrics['sim_time_s']:.1f} s in {metrics['wall_time_s']:.2f} s "
-        f"({metrics['real_time_factor']:.1f}x real time)"
+        f"simulated       {metrics.sim_time_s:.1f} s in {metrics.wall_time_s:.2f} s "
+        f"({metrics.real_time_factor:.1f}x real time)"
     )
-    print(f"distance        {metrics['distance_m']:.2f} m, collisions {metrics['collisions']}")
-    if metrics.get("waypoints_total"):
+    print(f"distance        {metrics.distance_m:.2f} m, collisions {metrics.collisions}")
+    if metrics.waypoints_total:
         print(
-            f"waypoints       {metrics['waypoints_reached']}/{metrics['waypoints_total']} reached, "
-            f"{metrics['waypoints_skipped']} skipped"
+            f"waypoints       {metrics.waypoints_reached}/{metrics.waypoints_total} reached, "
+            f"{metrics.waypoints_skipped} skipped"
         )
-    if metrics.get("xte_mean_m") is not None:
-        print(
-            f"cross-track     mean {metrics['xte_mean_m']:.3f} m, max {metrics['xte_max_m']:.3f} m"
-        )
+    if metrics.xte_mean_m is not None:
+        print(f"cross-track     mean {metrics.xte_mean_m:.3f} m, max {metrics.xte_max_m:.3f} m")
     print(
         f"outputs         {result.out_dir}/ (metrics.json, trajectory.csv"
         f"{', run.rrd' if (result.out_dir / 'run.rrd').exists() else ''})"
     )
-    if metrics["reason"] == "interrupted":
+    if metrics.reason == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if result.success else EXIT_FAILED
 
@@ -243,18 +242,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"--duration: expected a positive number of seconds, got {args.duration}"
             )
         scenario = replace(scenario, duration=args.duration)
-    from husky_sim.navigation.open_loop import run_open_loop
+    from husky_sim.api import run
 
-    out_dir, record = _out_dir(args, scenario), not args.no_record
-    if scenario.navigator is not None:
-        from husky_sim.navigation.navigator import run_navigation
-
-        return _report(run_navigation(scenario, out_dir, record=record, keep_clouds=10**6)[0])
-    if scenario.mission is not None:
-        from husky_sim.navigation.mission import run_mission
-
-        return _report(run_mission(scenario, out_dir, record=record))
-    return _report(run_open_loop(scenario, out_dir, record=record))
+    return _report(run(scenario, out=_out_dir(args, scenario), record=not args.no_record))
 
 
 def _parse_floats(text: str, count: int, name: str) -> tuple[float, ...]:
@@ -325,9 +315,11 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         commands=commands,
     )
     scenario = _seeded(scenario, args.seed)
-    from husky_sim.navigation.open_loop import run_open_loop
+    from husky_sim.api import run
+    from husky_sim.navigation.open_loop import OpenLoopPolicy
 
-    return _report(run_open_loop(scenario, _out_dir(args, scenario), record=not args.no_record))
+    out_dir = _out_dir(args, scenario)
+    return _report(run(scenario, out=out_dir, record=not args.no_record, policy=OpenLoopPolicy()))
 
 
 def _cmd_scan(args: argparse.Namespace) -> int:

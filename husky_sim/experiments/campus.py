@@ -27,13 +27,13 @@ def run_campus_experiment(out_dir: Path, seed: int = 0, pairs=PAIRS) -> dict:
         rows.append(
             {
                 "route": f"{origin} -> {goal}",
-                "path_length_m": round(metrics.get("global_path_length_m", float("nan")), 1),
-                "success": metrics["success"],
-                "reason": metrics["reason"],
-                "time_s": round(metrics["sim_time_s"], 1),
-                "distance_m": round(metrics["distance_m"], 1),
-                "xte_mean_m": round(metrics["xte_mean_m"], 4),
-                "xte_max_m": round(metrics["xte_max_m"], 4),
+                "path_length_m": round(_or_nan(metrics.global_path_length_m), 1),
+                "success": metrics.success,
+                "reason": metrics.reason,
+                "time_s": round(metrics.sim_time_s, 1),
+                "distance_m": round(metrics.distance_m, 1),
+                "xte_mean_m": round(_or_nan(metrics.xte_mean_m), 4),
+                "xte_max_m": round(_or_nan(metrics.xte_max_m), 4),
                 "figure": f"{folder.name}/route.png",
             }
         )
@@ -52,3 +52,7 @@ def run_campus_experiment(out_dir: Path, seed: int = 0, pairs=PAIRS) -> dict:
     metrics = {"experiment": "campus", "seed": seed, "rows": rows}
     write_metrics(out_dir / "metrics.json", metrics)
     return metrics
+
+
+def _or_nan(value: float | None) -> float:
+    return float("nan") if value is None else value

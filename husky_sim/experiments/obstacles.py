@@ -17,17 +17,21 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from husky_sim.api import run
 from husky_sim.errors import InputError
-from husky_sim.navigation.navigator import Navigator, PlanRecord, run_navigation
+from husky_sim.navigation.navigator import PlanRecord
+from husky_sim.observers import PlanKeeper
 from husky_sim.planning.smoothing import arc_lengths
 from husky_sim.progress import progress_bar
 from husky_sim.recording.outputs import atomic_write_text, write_metrics, write_rows_csv
-from husky_sim.scenario import WORLDS_DIR, load_scenario
+from husky_sim.results import RunMetrics
+from husky_sim.scenario import WORLDS_DIR, ScenarioConfig, load_scenario
 from husky_sim.sim.world_config import jittered
 
 SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"
 MODES = ("stop_and_plan", "continuous")
 _JITTER_STREAM = 1000
+FIGURE_PLANS = 60  # plans whose clouds and trees are kept for the figures (seed 0)
 
 
 def run_obstacles_experiment(
@@ -51,16 +55,17 @@ def run_obstacles_experiment(
                 navigator=replace(base.navigator, mode=mode),
             )
             folder = out_dir / f"{mode}-seed{seed}"
-            result, navigator = run_navigation(scenario, folder, record=False, keep_clouds=60)
+            kept = FigureData(FIGURE_PLANS)
+            result = run(scenario, out=folder, observers=[kept])
             metrics = result.metrics
             rows.append(_row(mode, seed, metrics))
             skips += [
                 f"- {mode}, seed {seed}: waypoint {skip['waypoint']} at {skip['t']:.0f} s, "
                 f"{skip['why']}"
-                for skip in metrics.get("skips", [])
+                for skip in metrics.skips
             ]
             if seed == 0:
-                _figures(navigator, folder, out_dir, mode)
+                _figures(kept, scenario, folder, out_dir, mode)
             bar.update()
     bar.close()
     success = {
@@ -77,24 +82,24 @@ def _jitter_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng([seed, _JITTER_STREAM])
 
 
-def _row(mode: str, seed: int, metrics: dict) -> dict:
-    cases = metrics.get("cases", {})
+def _row(mode: str, seed: int, metrics: RunMetrics) -> dict:
+    cases = metrics.cases or {}
     return {
         "mode": mode,
         "seed": seed,
-        "success": bool(metrics["success"]),
-        "reason": metrics["reason"],
-        "waypoints": f"{metrics['waypoints_reached']}/{metrics['waypoints_total']}",
-        "skipped": metrics["waypoints_skipped"],
+        "success": metrics.success,
+        "reason": metrics.reason,
+        "waypoints": f"{metrics.waypoints_reached}/{metrics.waypoints_total}",
+        "skipped": metrics.waypoints_skipped,
         "reached": cases.get("reached", 0),
         "not_reached": cases.get("not_reached", 0),
         "unreachable": cases.get("unreachable", 0),
-        "path_checks": metrics.get("path_checks", 0),
-        "collisions": metrics["collisions"],
-        "time_s": round(metrics["sim_time_s"], 1),
-        "plan_ms_median": _ms(metrics.get("plan_time_median_s")),
-        "classify_ms_median": _ms(metrics.get("classify_time_median_s")),
-        "xte_mean_m": None if metrics["xte_mean_m"] is None else round(metrics["xte_mean_m"], 3),
+        "path_checks": metrics.path_checks or 0,
+        "collisions": metrics.collisions,
+        "time_s": round(metrics.sim_time_s, 1),
+        "plan_ms_median": _ms(metrics.plan_time_median_s),
+        "classify_ms_median": _ms(metrics.classify_time_median_s),
+        "xte_mean_m": None if metrics.xte_mean_m is None else round(metrics.xte_mean_m, 3),
     }
 
 
@@ -123,8 +128,22 @@ def _write_tables(
     atomic_write_text(out_dir / "table.md", "\n".join(lines) + "\n")
 
 
-def _figures(navigator: Navigator, folder: Path, out_dir: Path, mode: str) -> None:
-    plans = [plan for plan in navigator.plans if plan.traversable is not None]
+class FigureData(PlanKeeper):
+    """What the figures need of a run: the first `limit` plans whole (clouds, trees), the route
+    and the world's obstacles as built (scatter included)."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(limit)
+        self.obstacles: tuple = ()
+
+    def on_start(self, sim, scenario) -> None:
+        self.obstacles = tuple(sim.world.obstacles)
+
+
+def _figures(
+    kept: FigureData, scenario: ScenarioConfig, folder: Path, out_dir: Path, mode: str
+) -> None:
+    plans = [plan for plan in kept.plans if plan.traversable is not None]
     if not plans:
         return
     _plot_plan(
@@ -149,7 +168,8 @@ def _figures(navigator: Navigator, folder: Path, out_dir: Path, mode: str) -> No
             "goal not reached: nearest node, then re-plan (Fig 8.11)",
         )
     track = np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2))
-    _plot_loop(navigator, track, out_dir / f"{mode}_loop.png")
+    start = (scenario.start.x, scenario.start.y)
+    _plot_loop(kept, start, track, out_dir / f"{mode}_loop.png")
 
 
 def _detour_ratio(plan: PlanRecord) -> float:
@@ -188,19 +208,21 @@ def _plot_plan(plan: PlanRecord, out_path: Path, title: str, tree: bool = True) 
     figure.savefig(out_path, dpi=110)
 
 
-def _plot_loop(navigator: Navigator, track: np.ndarray, out_path: Path) -> None:
+def _plot_loop(
+    kept: FigureData, start: tuple[float, float], track: np.ndarray, out_path: Path
+) -> None:
     figure = Figure(figsize=(8, 8), layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
-    for obstacle in navigator.sim.world.obstacles:
+    for obstacle in kept.obstacles:
         if obstacle.type == "tree":  # the crown, which the robot passes under, and the trunk
             axes.add_patch(_circle((obstacle.x, obstacle.y), obstacle.extents[1] / 2, 0.12))
             axes.add_patch(_circle((obstacle.x, obstacle.y), obstacle.footprint_radius, 0.8))
         else:
             axes.add_patch(_box(obstacle, axes))
-    route = navigator.route.waypoints
+    route = kept.route.waypoints
     axes.plot(
-        *np.vstack([[navigator.scenario.start.x, navigator.scenario.start.y], route]).T,
+        *np.vstack([start, route]).T,
         "k--",
         lw=0.8,
         label="global route",

@@ -14,37 +14,35 @@ import numpy as np
 
 from husky_sim.control.controllers import ControllerConfig
 from husky_sim.control.heading import HeadingConfig
-from husky_sim.navigation.mission import WaypointMission
+from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import MissionConfig
-from husky_sim.planning.routes import RouteConfig
-from husky_sim.recording.outputs import TRAJECTORY_COLUMNS
-from husky_sim.recording.rerun import RerunRecorder
+from husky_sim.planning.routes import Route, RouteConfig
+from husky_sim.results import RunResult
+from husky_sim.runner import Runner
 from husky_sim.scenario import WORLDS_DIR, ScenarioConfig
 from husky_sim.sensors.lidar_config import LidarConfig
 from husky_sim.sensors.sensors_config import SensorsConfig
-from husky_sim.sim.simulation import Simulation, StartPose
-from husky_sim.sim.world import build_world
+from husky_sim.sim.simulation import StartPose
 from husky_sim.sim.world_config import load_world
 
 NO_LIDAR = SensorsConfig(lidar=LidarConfig(enabled=False))
 
 
-def mission_log(mission: WaypointMission) -> dict[str, np.ndarray]:
-    """The mission's trajectory rows as arrays keyed by column name (empty cells -> NaN)."""
-    columns = list(zip(*mission.trajectory.rows, strict=True))
-    return {
-        name: np.array([np.nan if value is None else value for value in column], dtype=float)
-        for name, column in zip(TRAJECTORY_COLUMNS, columns, strict=True)
-    }
+def mission_log(result: RunResult) -> dict[str, np.ndarray]:
+    """The run's trajectory columns as float arrays keyed by name (empty cells NaN)."""
+    trajectory = result.trajectory
+    return {name: trajectory[name].astype(float) for name in trajectory.dtype.names}
 
 
-def run_physics_mission(scenario: ScenarioConfig) -> tuple[WaypointMission, dict]:
-    """Run a scenario's mission without writing files; return the mission and its outcome."""
-    sim = Simulation(
-        build_world(scenario.world), scenario.simulation, scenario.drive, scenario.start
-    )
-    mission = WaypointMission(scenario, sim, RerunRecorder(None, ""))
-    return mission, mission.run()
+def mission_route(result: RunResult) -> Route | None:
+    """The route the mission followed (its last `route` event)."""
+    routes = [event.data for event in result.events if event.kind == "route"]
+    return routes[-1] if routes else None
+
+
+def run_physics_mission(scenario: ScenarioConfig) -> RunResult:
+    """Run a scenario's waypoint mission without writing files."""
+    return Runner(scenario, WaypointPolicy()).run()
 
 
 def physics_runner(
@@ -76,8 +74,8 @@ def physics_runner(
         heading=heading or HeadingConfig(),
         sensors=NO_LIDAR,
     )
-    mission, outcome = run_physics_mission(scenario)
-    log = mission_log(mission)
+    result = run_physics_mission(scenario)
+    log = mission_log(result)
     return {
         "t": log["t"],
         "x": log["x"],
@@ -86,5 +84,5 @@ def physics_runner(
         "v": log["v_cmd"],
         "w": log["w_cmd"],
         "target_index": log["target_index"].astype(int) + 1,
-        "completed": outcome["success"],
+        "completed": result.success,
     }

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from husky_sim.experiments.physics import mission_log, run_physics_mission
+from husky_sim.experiments.physics import mission_log, mission_route, run_physics_mission
 from husky_sim.progress import progress_bar
 from husky_sim.recording.outputs import atomic_write_text, write_metrics, write_rows_csv
 from husky_sim.scenario import WORLDS_DIR, load_scenario
@@ -57,20 +57,20 @@ def run_route_experiment(out_dir: Path, seed: int = 0) -> dict:
     for name, scenario in progress_bar(
         variants.items(), total=len(variants), desc="route", unit="run"
     ):
-        mission, outcome = run_physics_mission(scenario)
-        log = mission_log(mission)
+        result = run_physics_mission(scenario)
+        log, outcome = mission_log(result), result.metrics
         if name == "forward":
-            route = mission.route.waypoints
+            route = mission_route(result).waypoints
         tracks[name] = (log["x"], log["y"])
         rows.append(
             {
                 "variant": name,
-                "success": outcome["success"],
-                "waypoints": f"{outcome['waypoints_reached']}/{outcome['waypoints_total']}",
-                "distance_m": round(outcome["distance_m"], 1),
+                "success": outcome.success,
+                "waypoints": f"{outcome.waypoints_reached}/{outcome.waypoints_total}",
+                "distance_m": round(outcome.distance_m, 1),
                 "time_s": round(float(log["t"][-1]), 1),
-                "xte_mean_m": round(outcome["xte_mean_m"], 4),
-                "xte_max_m": round(outcome["xte_max_m"], 4),
+                "xte_mean_m": round(outcome.xte_mean_m, 4),
+                "xte_max_m": round(outcome.xte_max_m, 4),
                 "v_cmd_range": _band(log["v_cmd"]),
             }
         )

@@ -9,15 +9,16 @@ the thesis' Rviz clicked-point flow without the click.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
 from husky_sim.maps.osm import OsmMap, load_osm
-from husky_sim.navigation.mission import run_mission
+from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import MissionConfig
 from husky_sim.planning.roadgraph import (
     GlobalPath,
@@ -28,9 +29,10 @@ from husky_sim.planning.roadgraph import (
     write_path_csv,
 )
 from husky_sim.planning.routes import Route, interpolate_route
+from husky_sim.policy import Action, Event, Observation, PolicyContext
 from husky_sim.recording.map_plot import plot_map
-from husky_sim.recording.outputs import write_metrics
 from husky_sim.resources import worlds_dir
+from husky_sim.results import RunResult
 from husky_sim.scenario import ScenarioConfig
 from husky_sim.sensors.lidar_config import LidarConfig
 from husky_sim.sensors.sensors_config import SensorsConfig
@@ -88,6 +90,46 @@ def goto_scenario(campus: CampusMap, origin, goal, max_snap: float, seed: int) -
     )
 
 
+class GotoPolicy(WaypointPolicy):
+    """The waypoint mission over a route planned on the road graph from the first fix; shows
+    the road map (a `map` event) and reports the planned path's length."""
+
+    def __init__(self, campus: CampusMap, goal, max_snap: float) -> None:
+        super().__init__(route_from_fix=self._plan_from)
+        self.campus = campus
+        self.goal = goal
+        self.max_snap = max_snap
+        self.planned: GlobalPath | None = None
+        self._map_shown = False
+
+    def reset(self, context: PolicyContext) -> None:
+        self.planned = None
+        self._map_shown = False
+        super().reset(context)
+
+    def _plan_from(self, x: float, y: float) -> Route:
+        campus = self.campus
+        path = plan_path(campus, (x, y), self.goal, self.max_snap)
+        self.planned = path
+        waypoints = interpolate_route(path.points_xy, SAMPLING_DISTANCE_M)
+        latitudes, longitudes = campus.osm.frame.to_latlon(waypoints[:, 0], waypoints[:, 1])
+        return Route(waypoints[1:], np.asarray(latitudes)[1:], np.asarray(longitudes)[1:])
+
+    def act(self, observation: Observation) -> Action:
+        action = super().act(observation)
+        if self._map_shown:
+            return action
+        self._map_shown = True
+        shown = Event(observation.t, "map", "road map", self.campus.osm)
+        return replace(action, events=(shown, *action.events))
+
+    def outcome(self) -> dict[str, Any]:
+        figures = super().outcome()
+        if self.planned is not None:
+            figures["global_path_length_m"] = self.planned.length_m
+        return figures
+
+
 def run_goto(
     campus: CampusMap,
     origin,
@@ -96,35 +138,22 @@ def run_goto(
     seed: int = 0,
     record: bool = True,
     max_snap: float = RoadGraphConfig().max_snap_distance_m,
-):
+) -> RunResult:
     """Drive from origin to goal; writes the run outputs plus global_path.csv and route.png."""
+    from husky_sim.runner import Runner
+
+    out_dir = Path(out_dir)
     scenario = goto_scenario(campus, origin, goal, max_snap, seed)
-    planned: list[GlobalPath] = []
-
-    def route_from_fix(x: float, y: float) -> Route:
-        path = plan_path(campus, (x, y), goal, max_snap)
-        planned.append(path)
-        waypoints = interpolate_route(path.points_xy, SAMPLING_DISTANCE_M)
-        latitudes, longitudes = campus.osm.frame.to_latlon(waypoints[:, 0], waypoints[:, 1])
-        return Route(waypoints[1:], np.asarray(latitudes)[1:], np.asarray(longitudes)[1:])
-
-    result = run_mission(
-        scenario,
-        out_dir,
-        record=record,
-        route_from_fix=route_from_fix,
-        log_static=lambda recorder: recorder.log_osm(campus.osm),
-    )
-    if planned:
-        write_path_csv(planned[0], out_dir / "global_path.csv")
-        track = np.loadtxt(out_dir / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2))
+    policy = GotoPolicy(campus, goal, max_snap)
+    result = Runner(scenario, policy, out_dir=out_dir, record=record).run()
+    if policy.planned is not None:
+        write_path_csv(policy.planned, out_dir / "global_path.csv")
+        track = np.column_stack([result.trajectory["x"], result.trajectory["y"]])
         plot_map(
             campus.osm,
             out_dir / "route.png",
-            path=planned[0],
+            path=policy.planned,
             track_xy=track,
-            title=f"goto: planned {planned[0].length_m:.0f} m, driven track",
+            title=f"goto: planned {policy.planned.length_m:.0f} m, driven track",
         )
-        result.metrics["global_path_length_m"] = planned[0].length_m
-        write_metrics(out_dir / "metrics.json", result.metrics)
     return result

@@ -1,5 +1,6 @@
 """Cutting an RRT result into the local path the navigator follows.
 
+`local_path` classifies a plan (reached / not reached / unreachable) and makes its path:
 `escape_path` picks a way out of a pocket from the search tree, `trim` drops the last metres of
 a path to an unseen goal's nearest node (they end at the edge of what was seen), and `truncate`
 keeps only the first metres of one (beyond them the ground was seen from afar, sparsely).
@@ -9,7 +10,39 @@ from __future__ import annotations
 
 import numpy as np
 
-from husky_sim.planning.smoothing import arc_lengths
+from husky_sim.navigation.mission_config import NavigatorConfig
+from husky_sim.planning.cloud_map import CloudMap
+from husky_sim.planning.rrt import RrtResult
+from husky_sim.planning.smoothing import arc_lengths, decimate, smooth_path
+
+
+def local_path(
+    result: RrtResult,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    cloud_map: CloudMap,
+    config: NavigatorConfig,
+    escape: bool,
+) -> tuple[str, np.ndarray]:
+    """The plan's case (`reached`, `not_reached`, `unreachable`) and the path (K, 2) m, world
+    frame, from `start` that the robot follows: the smoothed, decimated RRT path; to the node
+    nearest an unseen goal (`escape`: among those escape_distance_m away), less its last
+    trim_unreached_m (and in stop_and_plan at most max_unreached_path_m long); only the start
+    when the goal is inside an obstacle."""
+    if result.goal_collision:
+        return "unreachable", np.array([start])
+    case = "reached" if result.goal_reached else "not_reached"
+    path = result.path
+    if case == "not_reached" and escape:
+        path = escape_path(result.tree, goal, config.escape_distance_m, path)
+    if case == "not_reached":
+        path = trim(path, config.trim_unreached_m)
+        if config.mode == "stop_and_plan":
+            path = truncate(path, config.max_unreached_path_m)
+    if len(path) >= 2:
+        path = smooth_path(path, cloud_map, config.smoothing)
+        path = decimate(path, config.path_spacing_m, cloud_map)
+    return case, path
 
 
 def escape_path(tree, goal, distance: float, fallback: np.ndarray) -> np.ndarray:

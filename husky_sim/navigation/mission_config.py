@@ -39,7 +39,6 @@ class NavigatorConfig:
     smoothing: SmoothingConfig = SmoothingConfig()
     blind_zone: BlindZoneConfig = BlindZoneConfig()
     crop_radius_m: float = constrained(20.0, positive=True)  # cloud kept around the robot
-    lidar_height_m: float = constrained(0.70, positive=True)  # the thesis' z offset
     # Obstacle points higher than this above the ground seen in their 1 m cell are overhead
     # (a tree crown the robot, 0.8 m tall, passes under) and left out of the plan, as ROS
     # costmaps' max_obstacle_height; a cell with no ground seen keeps all its points. 0: none

@@ -1,8 +1,8 @@
 """The obstacle-avoiding navigator: the loop of the thesis' Fig 8.6 as an explicit state machine.
 
-For each global waypoint: take the latest GNSS estimate and LiDAR sweep, classify the cloud
+For each global waypoint: take the latest pose estimate and LiDAR sweep, classify the cloud
 (traversable / obstacle), move it to the world frame with the *estimated* pose (GNSS position,
-estimated heading, LiDAR height), add the blind-zone rings, plan with RRT, then
+estimated heading, the LiDAR mount), add the blind-zone rings, plan with RRT, then
 
 1. goal reached      -> follow the smoothed path;
 2. goal not reached  -> follow the path to the node nearest the goal, less its last metre, and
@@ -15,28 +15,33 @@ simulated clock advances by `planning_time_s`, a fixed figure so that runs stay 
 reproducible, while the real compute time is measured and reported) and `continuous` (while
 driving, every `replan_period_s` the latest sweep is classified and the path ahead checked on it:
 a blocked path is re-planned at once, a clear path to the goal kept, a clear path to the nearest
-node replaced by a plan that gets closer; see `Navigator._revise`).
+node replaced by a plan that gets closer; see `NavigatorPolicy._revise`).
+
+A pure policy (husky_sim.policy): time from `Observation.t`, the sweep from
+`Observation.latest["lidar"]`, the mount from `PolicyContext.geometry.lidar`; state changes,
+plans and skips leave as events. It imports nothing from MuJoCo or husky_sim.sim.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
 from husky_sim.control.controllers import tracking_errors
 from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
-from husky_sim.navigation.local_paths import escape_path, trim, truncate
-from husky_sim.navigation.mission import WaypointMission
+from husky_sim.navigation.local_paths import local_path
+from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.navigation.sweep_perception import Perception, SweepPerception
 from husky_sim.planning.rrt import RrtResult, plan_rrt_on_map
-from husky_sim.planning.smoothing import decimate, smooth_path
-from husky_sim.recording.plan_log import log_plan
+from husky_sim.policy import Observation, PolicyContext
 from husky_sim.types import Pose2D, Twist
 
 _PLAN_STREAM = 5  # child-seed index of the RRT's random stream (sensors use 1-4)
@@ -62,7 +67,8 @@ class State(Enum):
 
 @dataclass
 class PlanRecord:
-    """One plan, kept for the metrics and the figures."""
+    """One plan. The `plan` event carries it whole (the RRT result and the classified clouds,
+    world frame, for the recording and the figures); the navigator keeps it without them."""
 
     t: float
     waypoint: int
@@ -88,18 +94,29 @@ class _Progress:
     stall_since: float = 0.0  # ... the robot has not come since this time
 
 
-class Navigator(WaypointMission):
-    """A waypoint mission whose legs are planned around obstacles from the LiDAR cloud."""
+class NavigatorPolicy(WaypointPolicy):
+    """A waypoint mission whose legs are planned around obstacles from the LiDAR cloud.
 
-    def __init__(self, scenario, sim, recorder, classifier, keep_clouds: int = 0) -> None:
-        super().__init__(scenario, sim, recorder)
-        if "lidar" not in self.suite.sensors:
+    classifier: a TraversabilityClassifier or anything with its `classify(cloud)` (see
+    SweepPerception).
+    """
+
+    def __init__(self, classifier) -> None:
+        super().__init__()
+        self.classifier = classifier
+
+    def reset(self, context: PolicyContext) -> None:
+        super().reset(context)
+        scenario = context.scenario
+        if scenario.navigator is None:
+            raise InputError("navigator: the navigator policy needs a navigator section, got none")
+        if not scenario.sensors.lidar.enabled:
             raise InputError("sensors.lidar.enabled: the navigator needs the LiDAR")
         self.config: NavigatorConfig = scenario.navigator
         self.state = State.WAIT_SENSORS
-        self.cloud = None
+        self.cloud = None  # the latest sweep delivered (a PointCloud)
         self.local: WaypointTracker | None = None
-        self.plans: list[PlanRecord] = []
+        self.plans: list[PlanRecord] = []  # without their clouds (those went with the events)
         self.cases = {"reached": 0, "not_reached": 0, "unreachable": 0}
         self.skips: list[dict] = []  # per skipped waypoint: its number, when, and why
         self._progress = _Progress()
@@ -111,31 +128,31 @@ class Navigator(WaypointMission):
         self.checks = 0  # continuous mode: clear-path checks of a kept path
         self.blocked = 0  # ... and the ones that found it blocked
         self._next_replan = 0.0
-        self._keep_clouds = keep_clouds  # plans whose clouds are kept for figures
-        lidar = self.suite.sensors["lidar"]
-        self._sweep_age_s = lidar.period_s + lidar.config.latency_s + 1e-6  # a fresh sweep's
+        lidar = scenario.sensors.lidar
+        self._sweep_age_s = 1.0 / lidar.rate_hz + lidar.latency_s + 1e-6  # a fresh sweep's
         self._needs_sweep = False
         self.sweeps = 0  # LiDAR sweeps received
         # GNSS course cannot see a turn on the spot: with it the robot always rolls forward.
         turn_blind = scenario.heading.source == "gnss"
         self._turn_in_place = math.inf if turn_blind else self.config.turn_in_place
         self._turn_escaping = math.inf if turn_blind else self.config.turn_in_place_escaping
-        if self.config.lidar_on_demand:
-            sim.set_demand("lidar", self._wants_sweep)
-        self.perception = SweepPerception(self.config, classifier, sim.model.site("lidar").pos)
-        self.state_log: list[tuple[float, str]] = []
+        self.perception = SweepPerception(self.config, self.classifier, context.geometry.lidar)
 
     # --- measurements ---------------------------------------------------------------------
-    def _on_measurement(self, name: str, measurement) -> None:
-        if name == "lidar":
-            self.cloud = measurement
+    def _observe(self, observation: Observation) -> None:
+        cloud = observation.latest.get("lidar")
+        if cloud is not None and cloud is not self.cloud:
+            self.cloud = cloud
             self._needs_sweep = False
             self.sweeps += 1
 
-    def _wants_sweep(self, t: float) -> bool:
-        """lidar_on_demand: cast the sweep at `t` only when it will be read: a plan or a
-        continuous-mode revision is waiting for it or due at `t`, or the recording logs it."""
-        if self.cloud is None or self._needs_sweep or self.recorder.wants_cloud(t):
+    def wants(self, sensor: str, t: float) -> bool:
+        """lidar_on_demand: the sweep stamped `t` only when it will be read: a plan or a
+        continuous-mode revision is waiting for it or due at `t` (every other sensor, and
+        every sweep without lidar_on_demand, always)."""
+        if sensor != "lidar" or not self.config.lidar_on_demand:
+            return True
+        if self.cloud is None or self._needs_sweep:
             return True
         # The sweep stamped at the revision time reaches the tick of that time.
         return self.config.mode == "continuous" and t + 1e-9 >= self._next_replan
@@ -150,12 +167,11 @@ class Navigator(WaypointMission):
     def _set_state(self, state: State, note: str = "") -> None:
         if state != self.state:
             self.state = state
-            self.state_log.append((self.sim.time, f"{state.value} {note}".strip()))
-            self.recorder.log_text(f"navigator: {state.value} {note}".strip())
+            self._emit("state", f"navigator: {state.value} {note}".strip())
 
-    def _command(self) -> Twist:
-        estimate = self.estimate
-        now = self.sim.time
+    def _command(self, observation: Observation) -> Twist:
+        estimate = observation.estimate
+        now = observation.t
         if not estimate.valid(now, self.mission.fix_timeout_s) or self.cloud is None:
             self._set_state(State.WAIT_SENSORS, "(no fresh GNSS fix or LiDAR sweep)")
             return Twist(0.0, 0.0)
@@ -189,9 +205,9 @@ class Navigator(WaypointMission):
         if self._escaping and self.local.target_index == 0:  # the way out, from in the margin
             turn_beyond = min(turn_beyond, self._turn_escaping)
         if abs(heading_error) > turn_beyond:
-            limits = self.scenario.controller.limits
+            limits = self.context.scenario.controller.limits
             return Twist(0.0, limits.w_max if heading_error > 0 else limits.w_min)
-        return self.controller.command(pose, self.local.target, self.sim.config.control_period)
+        return self.controller.command(pose, self.local.target, self.context.control_period_s)
 
     def _revise(self, pose: Pose2D) -> None:
         """Continuous mode, every replan_period_s while a local path is followed.
@@ -201,10 +217,10 @@ class Navigator(WaypointMission):
         A clear path to the nearest node is replaced only by a plan that ends closer to the
         goal (by PROGRESS_M or more); these periodic plans never count toward max_attempts.
         """
-        self._next_replan = self.sim.time + self.config.replan_period_s
+        self._next_replan = self._now + self.config.replan_period_s
         if not self._ahead_clear(pose):
             self.blocked += 1
-            self.recorder.log_text(f"navigator: path ahead blocked at t={self.sim.time:.1f} s")
+            self._emit("note", f"navigator: path ahead blocked at t={self._now:.1f} s")
             self._plan(pose, periodic=True)
         elif self._local_case == "not_reached":
             moved = math.hypot(pose.x - self._local_from[0], pose.y - self._local_from[1])
@@ -234,7 +250,7 @@ class Navigator(WaypointMission):
             self._progress = progress = _Progress(waypoint=index)
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
         if distance < progress.stall_distance - STALL_M:
-            progress.stall_distance, progress.stall_since = distance, self.sim.time
+            progress.stall_distance, progress.stall_since = distance, self._now
         if not periodic:
             if distance < progress.best_distance - PROGRESS_M:
                 progress.best_distance, progress.attempts = distance, 0
@@ -242,11 +258,14 @@ class Navigator(WaypointMission):
         record = self._run_planner(pose, goal, index, self.perception.perceive(self.cloud, pose))
         if record.case == "reached":
             progress.attempts = 0  # a whole path to the goal is progress
-        self.plans.append(record)
-        log_plan(self.recorder, record)
+        # The clouds and the tree travel with the event only: observers keep what they need.
+        self.plans.append(
+            dataclasses.replace(record, result=None, traversable=None, obstacles=None)
+        )
+        self._emit("plan", f"navigator: plan to waypoint {index + 1}: {record.case}", data=record)
         self.cases[record.case] += 1
-        self._next_replan = self.sim.time + self.config.replan_period_s
-        stalled_s = self.sim.time - progress.stall_since
+        self._next_replan = self._now + self.config.replan_period_s
+        stalled_s = self._now - progress.stall_since
         stalled = stalled_s > self.config.stall_timeout_s
         if only_if_closer and record.case == "not_reached" and not stalled:
             ends = [self.local.waypoints[-1], record.path[-1]]
@@ -277,14 +296,16 @@ class Navigator(WaypointMission):
         self._local_from = (pose.x, pose.y)
         self._escaping = record.start_clearance < self.config.rrt.robot_radius
         if self.config.mode == "stop_and_plan":
-            self._resume_at = self.sim.time + self.config.planning_time_s
+            self._resume_at = self._now + self.config.planning_time_s
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
         else:
             self._set_state(State.FOLLOW, f"waypoint {index + 1} ({record.case})")
 
     def _skip(self, index: int, why: str) -> None:
         self.tracker.target_index += 1
-        self.skips.append({"waypoint": index + 1, "t": round(self.sim.time, 2), "why": why})
+        skip = {"waypoint": index + 1, "t": round(self._now, 2), "why": why}
+        self.skips.append(skip)
+        self._emit("skip", f"waypoint {index + 1}: {why}", data=dict(skip))
         self.local = None
         self._set_state(State.PLAN, f"skipped waypoint {index + 1}: {why}")
 
@@ -292,30 +313,17 @@ class Navigator(WaypointMission):
         self, pose: Pose2D, goal: tuple[float, float], index: int, perception: Perception
     ) -> PlanRecord:
         config = self.config
-        traversable, obstacles = perception.traversable, perception.obstacles
         cloud_map = perception.cloud_map
         start = (pose.x, pose.y)
         began = time.perf_counter()
-        rng = np.random.default_rng([self.scenario.seed, _PLAN_STREAM, len(self.plans)])
+        seed = self.context.scenario.seed
+        rng = np.random.default_rng([seed, _PLAN_STREAM, len(self.plans)])
         result = plan_rrt_on_map(start, goal, cloud_map, rng, config.rrt)
-        if result.goal_collision:
-            case, path = "unreachable", np.array([start])
-        else:
-            case = "reached" if result.goal_reached else "not_reached"
-            path = result.path
-            if case == "not_reached" and self._progress.attempts >= config.escape_after:
-                path = escape_path(result.tree, goal, config.escape_distance_m, path)
-            if case == "not_reached":
-                path = trim(path, config.trim_unreached_m)
-                if config.mode == "stop_and_plan":
-                    path = truncate(path, config.max_unreached_path_m)
-            if len(path) >= 2:
-                path = smooth_path(path, cloud_map, config.smoothing)
-                path = decimate(path, config.path_spacing_m, cloud_map)
+        escape = self._progress.attempts >= config.escape_after
+        case, path = local_path(result, start, goal, cloud_map, config, escape)
         plan_time = perception.map_time_s + time.perf_counter() - began
-        keep = len(self.plans) < self._keep_clouds
         return PlanRecord(
-            t=self.sim.time,
+            t=self._now,
             waypoint=index,
             case=case,
             nodes=result.nodes_used,
@@ -325,45 +333,39 @@ class Navigator(WaypointMission):
             goal=goal,
             path=path,
             start_clearance=result.start_clearance,
-            result=result if keep else None,
-            traversable=traversable if keep else None,
-            obstacles=obstacles if keep else None,
+            result=result,
+            traversable=perception.traversable,
+            obstacles=perception.obstacles,
         )
 
-    def summary(self) -> dict:
-        """Navigator figures for metrics.json."""
+    # --- the outcome ------------------------------------------------------------------------
+    def outcome(self) -> dict[str, Any]:
+        """The waypoint figures (reached: not counting the skipped) and the navigator's."""
         plan_times = [plan.plan_time_s for plan in self.plans]
         classify_times = [plan.classify_time_s for plan in self.plans]
-        return {
-            "plans": len(self.plans),
-            "cases": dict(self.cases),
-            "waypoints_skipped": len(self.skips),
-            "skips": list(self.skips),
-            "waypoints_reached": int(self.tracker.target_index) - len(self.skips),
-            "plan_time_mean_s": float(np.mean(plan_times)) if plan_times else None,
-            "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
-            "classify_time_mean_s": float(np.mean(classify_times)) if classify_times else None,
-            "classify_time_median_s": float(np.median(classify_times)) if classify_times else None,
-            "lidar_sweeps": self.sweeps,
-            "path_checks": self.checks,
-            "paths_blocked": self.blocked,
-            "mode": self.config.mode,
-            "classifier": self.config.classifier,
-        }
+        figures = super().outcome()
+        figures.update(
+            {
+                "plans": len(self.plans),
+                "cases": dict(self.cases),
+                "waypoints_skipped": len(self.skips),
+                "skips": list(self.skips),
+                "waypoints_reached": int(self.tracker.target_index) - len(self.skips),
+                "plan_time_mean_s": _mean(plan_times),
+                "plan_time_median_s": float(np.median(plan_times)) if plan_times else None,
+                "classify_time_mean_s": _mean(classify_times),
+                "classify_time_median_s": (
+                    float(np.median(classify_times)) if classify_times else None
+                ),
+                "lidar_sweeps": self.sweeps,
+                "path_checks": self.checks,
+                "paths_blocked": self.blocked,
+                "mode": self.config.mode,
+                "classifier": self.config.classifier,
+            }
+        )
+        return figures
 
 
-def run_navigation(scenario, out_dir, record: bool = True, keep_clouds: int = 0):
-    """Run the scenario's navigated mission; returns (RunResult, the Navigator for figures)."""
-    from husky_sim.navigation.mission import run_mission
-    from husky_sim.perception.traversability import TraversabilityClassifier
-
-    config = scenario.navigator
-    classifier = TraversabilityClassifier(config.model or None, config.classifier)
-    built: list[Navigator] = []
-
-    def make(scenario, sim, recorder) -> Navigator:
-        built.append(Navigator(scenario, sim, recorder, classifier, keep_clouds))
-        return built[-1]
-
-    result = run_mission(scenario, out_dir, record=record, make_mission=make)
-    return result, built[0]
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None

@@ -1,10 +1,10 @@
 """One LiDAR sweep made ready for the planner: the perception step of the thesis' Fig 8.6.
 
 Classify the sweep (traversable / obstacle), move it to the world frame with the *estimated*
-pose (GNSS position, estimated heading, the LiDAR's height), keep what lies within the crop
-radius, drop the obstacle points overhead (`overhead`: a crown the robot passes under), add
-the obstacles recalled in the LiDAR's blind zone (`BlindMemory`) and the blind-zone rings,
-and build the planner's validity map. Done once per sweep and pose.
+pose (GNSS position, estimated heading) and the LiDAR's mount on the robot, keep what lies
+within the crop radius, drop the obstacle points overhead (`overhead`: a crown the robot passes
+under), add the obstacles recalled in the LiDAR's blind zone (`BlindMemory`) and the blind-zone
+rings, and build the planner's validity map. Done once per sweep and pose.
 """
 
 from __future__ import annotations
@@ -39,10 +39,14 @@ class Perception:
 class SweepPerception:
     """Turns sweeps into `Perception`s with one classifier and one blind-zone memory."""
 
-    def __init__(self, config: NavigatorConfig, classifier, mount_xy: np.ndarray) -> None:
+    def __init__(self, config: NavigatorConfig, classifier, mount: np.ndarray) -> None:
+        """mount: the LiDAR site (x, y, z m) in the robot's base frame (RobotGeometry.lidar);
+        z is its height above the ground the base stands on. classifier: anything with
+        `classify(cloud)` -> an object with `valid`, `traversable_mask` (bool per point) and
+        `time_s` (husky_sim.perception.traversability.TraversabilityClassifier)."""
         self.config = config
         self.classifier = classifier
-        self._mount = np.asarray(mount_xy, dtype=float)[:2]  # LiDAR site in the base frame
+        self._mount = np.array(mount, dtype=float).reshape(3)
         self._memory = BlindMemory(config.blind_memory_s, config.blind_zone)
         self._latest: Perception | None = None
 
@@ -78,7 +82,8 @@ class SweepPerception:
         return self._latest
 
     def to_world(self, cloud, pose: Pose2D) -> np.ndarray:
-        """Sensor-frame points to the world with the estimated pose: T = [R(yaw) | (x, y, h)]."""
+        """Sensor-frame points to the world with the estimated pose: T = [R(yaw) | (x, y, h)],
+        (x, y) the mount moved through the yaw, h its height."""
         xyz = np.column_stack([cloud.points["x"], cloud.points["y"], cloud.points["z"]])
         cos, sin = math.cos(pose.yaw), math.sin(pose.yaw)
         mount_x = pose.x + cos * self._mount[0] - sin * self._mount[1]
@@ -86,7 +91,8 @@ class SweepPerception:
         world = np.empty_like(xyz, dtype=np.float64)
         world[:, 0] = mount_x + cos * xyz[:, 0] - sin * xyz[:, 1]
         world[:, 1] = mount_y + sin * xyz[:, 0] + cos * xyz[:, 1]
-        world[:, 2] = xyz[:, 2] + self.config.lidar_height_m
+        # A Python float, as the 0.70 m constant it replaces: float32 z + height in float32.
+        world[:, 2] = xyz[:, 2] + float(self._mount[2])
         return world
 
 

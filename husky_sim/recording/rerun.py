@@ -58,7 +58,7 @@ class RerunRecorder:
         self._next_imu = 0.0
         self._time = 0.0
         self._series: dict[str, tuple[list[float], list[float]]] = {}
-        self._lidar_mount = np.array([0.2, 0.0, 0.7])
+        self._lidar_mount = np.zeros(3)  # set_lidar_mount: the model's lidar site
 
     def set_time(self, t: float, tick: int) -> None:
         """Select the timelines for the next log calls."""
@@ -285,7 +285,8 @@ class RerunRecorder:
             "world/husky/lidar/by_class",
             rr.Points3D(xyz, colors=CLASS_PALETTE[points["label"]], radii=0.03),
         )
-        height = np.clip((xyz[:, 2] + 0.7) / 4.0, 0.0, 1.0)  # 0 at the ground, 1 at 3.3 m
+        # 0 at the ground (the mount's height below the sensor), 1 at 4 m above it
+        height = np.clip((xyz[:, 2] + self._lidar_mount[2]) / 4.0, 0.0, 1.0)
         colors = np.column_stack([255 * height, 80 + 100 * (1 - height), 255 * (1 - height)])
         self.log(
             "world/husky/lidar/by_height",

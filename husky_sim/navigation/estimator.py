@@ -1,0 +1,63 @@
+"""The robot's pose estimate from its sensors: GNSS fix + heading estimator + antenna lever arm.
+
+Pure (no MuJoCo, no simulation): the runner feeds it the GNSS fixes and IMU readings the policy
+receives, in the order they arrive, and hands `estimate` to the policy every tick.
+
+The position is the latest valid fix moved from the antenna to the body centre through the
+estimated heading; the heading comes from the configured estimator (husky_sim.control.heading:
+GNSS course, IMU yaw, or both fused), updated at each fix with the latest IMU reading. Frames:
+local ENU metres, yaw counter-clockwise from east (rad); the lever arm is in the base frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from husky_sim.control.heading import HeadingConfig, make_heading_estimator
+from husky_sim.policy import Estimate
+
+
+class PoseEstimator:
+    """GNSS + IMU -> Estimate. lever_arm: the antenna's (x, y) offset (m) from the body origin
+    in the base frame (RobotGeometry.gnss_antenna); initial_yaw: the heading before any fix."""
+
+    def __init__(
+        self,
+        heading: HeadingConfig,
+        lever_arm: tuple[float, float],
+        initial_yaw: float = 0.0,
+    ) -> None:
+        self._heading = make_heading_estimator(heading, initial_yaw=initial_yaw)
+        self._arm_x, self._arm_y = float(lever_arm[0]), float(lever_arm[1])
+        self._imu: Any = None
+        self.estimate = Estimate(yaw=initial_yaw)
+
+    def on_measurement(self, name: str, measurement: Any) -> None:
+        """Take a sensor's measurement by sensor name (gnss and imu; others are ignored)."""
+        if name == "gnss":
+            self.on_fix(measurement)
+        elif name == "imu":
+            self._imu = measurement
+
+    def on_fix(self, fix: Any) -> None:
+        """A NavSatFix: update the heading and move the fix to the body centre. A fix without a
+        position (NO_FIX, an outage) leaves the estimate as it was (it ages: Estimate.valid)."""
+        if int(fix.status) == 0 or not math.isfinite(
+            fix.x
+        ):  # FixStatus.NO_FIX (sensors.gnss imports mujoco)
+            return
+        imu = self._imu
+        imu_yaw = float(imu.roll_pitch_yaw()[2]) if imu is not None else None
+        imu_rate = float(imu.angular_velocity[2]) if imu is not None else None
+        # The estimator's GNSS course is the antenna's: the same as the body's on a rigid robot.
+        covariance = fix.position_covariance
+        horizontal_std = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
+        yaw = self._heading.update(fix.stamp, fix.x, fix.y, imu_yaw, imu_rate, horizontal_std)
+        cos, sin = math.cos(yaw), math.sin(yaw)
+        self.estimate = Estimate(
+            x=fix.x - (cos * self._arm_x - sin * self._arm_y),
+            y=fix.y - (sin * self._arm_x + cos * self._arm_y),
+            yaw=yaw,
+            fix_time=fix.stamp,
+        )

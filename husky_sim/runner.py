@@ -1,0 +1,335 @@
+"""The run loop: one for every policy (open-loop schedule, waypoint mission, navigator, a user's).
+
+`Runner(scenario, policy, observers, out_dir, record).run()` builds the world and the
+simulation, attaches the sensor suite, reads the robot's mounts from the model's configured
+sites (`robot_geometry`, the one source of them), resets the policy, then every control tick:
+
+1. the policy acts on an `Observation` (time, the pose estimate, the latest measurement of each
+   sensor it wanted); its command is clipped to the drive's limits;
+2. the tick's trajectory row is logged (truth, command, estimate, the policy's `score` of the
+   true position) and shown to the observers with the policy's events;
+3. the simulation steps one control period; its measurements go to the observers, and those the
+   policy wanted to the pose estimator (GNSS, IMU) and the policy.
+
+It stops when the policy is done (success), on a collision, when stuck (the scenario's
+mission.stuck_time_s / stuck_distance_m; only with a mission), at the scenario's duration
+(timeout), or on Ctrl-C (reason `interrupted`); the outputs are written in every case.
+
+On-demand sensors (those with `skip`, the LiDAR): a sample is cast when the policy or an
+observer wants it, and given to the policy only if the policy wanted it, so what the observers
+(the recording) ask for never changes the run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from husky_sim.control.tracking import CrossTrackStatistics
+from husky_sim.errors import InputError
+from husky_sim.navigation.estimator import PoseEstimator
+from husky_sim.observers import Observer, RecordingObserver
+from husky_sim.policy import Event, Observation, Policy, PolicyContext, RobotGeometry
+from husky_sim.progress import progress_bar
+from husky_sim.recording.outputs import TrajectoryLog, write_metrics
+from husky_sim.results import RunMetrics, RunResult, check_outcome, trajectory_array
+from husky_sim.scenario import ScenarioConfig
+from husky_sim.sensors.sensors_config import SensorsConfig
+from husky_sim.sensors.suite import attach_sensors
+from husky_sim.sim.husky import ROOT_BODY
+from husky_sim.sim.simulation import GroundTruth, Simulation
+from husky_sim.sim.world import build_world
+from husky_sim.types import Twist
+
+# Fields of an event's data left out of RunResult.events (a plan's clouds and RRT tree):
+# observers get them as they come; only one that asks (PlanKeeper) keeps them.
+BULKY_FIELDS = ("traversable", "obstacles", "result")
+# Endings a policy's outcome() cannot re-word: they are the runner's to judge.
+_HARD_ENDINGS = ("collision", "stuck", "interrupted")
+
+
+def site_in_base(model: mujoco.MjModel, name: str) -> tuple[float, float, float]:
+    """Position (m) of site `name` in the root body's frame at the model's reference pose:
+    the static body offsets composed from the site's body up to the root (NaN if no such
+    site)."""
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+    if site < 0:
+        return (math.nan, math.nan, math.nan)
+    root = model.body(ROOT_BODY).id
+    position = np.array(model.site_pos[site], dtype=float)
+    body = int(model.site_bodyid[site])
+    while body not in (root, 0):
+        rotated = np.zeros(3)
+        mujoco.mju_rotVecQuat(rotated, position, model.body_quat[body])
+        position = rotated + model.body_pos[body]
+        body = int(model.body_parentid[body])
+    return (float(position[0]), float(position[1]), float(position[2]))
+
+
+def robot_geometry(model: mujoco.MjModel, sensors: SensorsConfig) -> RobotGeometry:
+    """The sensor mounts from the sites the sensors' configs name (lidar.site, gnss.site,
+    imu.site), in the base frame."""
+    return RobotGeometry(
+        lidar=site_in_base(model, sensors.lidar.site),
+        gnss_antenna=site_in_base(model, sensors.gnss.site),
+        imu=site_in_base(model, sensors.imu.site),
+    )
+
+
+def light_event(event: Event) -> Event:
+    """The event as RunResult keeps it: a dataclass payload without its BULKY_FIELDS."""
+    data = event.data
+    if data is None or not is_dataclass(data) or isinstance(data, type):
+        return event
+    names = {item.name for item in fields(data)}
+    bulky = {name: None for name in BULKY_FIELDS if name in names}
+    return replace(event, data=replace(data, **bulky)) if bulky else event
+
+
+def moved_in(window: deque) -> float:
+    """The farthest (m) the positions in `window` got from its first one."""
+    points = np.asarray(window)
+    first, last = points[0], points[-1]
+    return float(max(np.hypot(*(last - first)), np.max(np.hypot(*(points - first).T))))
+
+
+class Runner:
+    """One run of `policy` in `scenario`. out_dir: where trajectory.csv, metrics.json (and with
+    record, run.rrd) go; None writes nothing. observers: extra observers (husky_sim.observers)."""
+
+    def __init__(
+        self,
+        scenario: ScenarioConfig,
+        policy: Policy,
+        observers: Sequence[Observer] = (),
+        out_dir: str | Path | None = None,
+        record: bool = False,
+    ) -> None:
+        for method in ("reset", "act", "wants", "outcome", "score"):
+            if not callable(getattr(policy, method, None)):
+                raise InputError(f"policy: expected a Policy with {method}(), got {policy!r}")
+        self.scenario = scenario
+        self.policy = policy
+        self.observers = list(observers)
+        self.out_dir = None if out_dir is None else Path(out_dir)
+        self.record = record and self.out_dir is not None
+
+    def run(self) -> RunResult:
+        """Run to the end (see the module docstring); write the outputs; return the result."""
+        wall_start = time.perf_counter()
+        scenario = self.scenario
+        sim = Simulation(
+            build_world(scenario.world), scenario.simulation, scenario.drive, scenario.start
+        )
+        suite = attach_sensors(sim, scenario.sensors, scenario.seed)
+        observers = list(self.observers)
+        try:
+            geometry = robot_geometry(sim.model, scenario.sensors)
+            context = PolicyContext(
+                scenario, geometry, sim.frame, scenario.simulation.control_period
+            )
+            self.policy.reset(context)  # a bad route or missing sensor fails before any output
+            if self.out_dir is not None:
+                self.out_dir.mkdir(parents=True, exist_ok=True)
+            if self.record:
+                recording_id = f"{scenario.name}-{scenario.seed}"
+                observers.append(RecordingObserver(self.out_dir / "run.rrd", recording_id))
+            loop = _Loop(scenario, sim, self.policy, observers, geometry, suite.sensors)
+            for observer in observers:
+                observer.on_start(sim, scenario)
+            loop.run(scenario)
+            metrics = loop.metrics(scenario, time.perf_counter() - wall_start)
+            if self.out_dir is not None:
+                loop.trajectory.write(self.out_dir / "trajectory.csv")
+                write_metrics(self.out_dir / "metrics.json", metrics.to_json_dict())
+            for observer in observers:
+                observer.on_end(metrics)
+        finally:
+            for observer in observers:
+                observer.close()
+            suite.close()
+        return RunResult(metrics, trajectory_array(loop.trajectory.rows), loop.events, self.out_dir)
+
+
+class _Loop:
+    """The state of one run's control loop."""
+
+    def __init__(
+        self,
+        scenario: ScenarioConfig,
+        sim: Simulation,
+        policy: Policy,
+        observers: list[Observer],
+        geometry: RobotGeometry,
+        sensors: dict[str, object],
+    ) -> None:
+        self.sim = sim
+        self.policy = policy
+        self.observers = observers
+        start = sim.start
+        antenna = geometry.gnss_antenna
+        lever_arm = (0.0, 0.0) if not math.isfinite(antenna[0]) else antenna[:2]
+        self.estimator = PoseEstimator(scenario.heading, lever_arm, start.yaw)
+        self.trajectory = TrajectoryLog()
+        self.events: list[Event] = []
+        self.statistics = CrossTrackStatistics()
+        self.latest: dict[str, Any] = {}
+        self.fresh: set[str] = set()
+        self.delivered_to_policy = {name: 0 for name in sensors}
+        # Per sensor, for each sample cast and not yet delivered: whether the policy wanted it.
+        self._decisions: dict[str, deque[bool]] = {name: deque() for name in sensors}
+        for name, sensor in sensors.items():
+            sim.set_demand(name, self._demand(name, hasattr(sensor, "skip")))
+        self.distance = 0.0
+        self.reason = ""
+        self.ended_by_policy = False
+
+    def _demand(self, name: str, skippable: bool) -> Callable[[float], bool]:
+        decisions = self._decisions[name]
+        policy, observers = self.policy, self.observers
+
+        def wanted(t: float) -> bool:
+            for_policy = bool(policy.wants(name, t))
+            cast = for_policy or not skippable or any(o.wants(name, t) for o in observers)
+            if cast:
+                decisions.append(for_policy)
+            return cast
+
+        return wanted
+
+    def run(self, scenario: ScenarioConfig) -> None:
+        sim, policy = self.sim, self.policy
+        period = scenario.simulation.control_period
+        ticks = int(math.ceil(scenario.duration / period - 1e-9))
+        mission = scenario.mission
+        window: deque | None = None
+        if mission is not None:
+            window = deque(maxlen=max(2, int(round(mission.stuck_time_s / period)) + 1))
+        truth = sim.ground_truth()
+        logged: GroundTruth | None = None
+        command = Twist(0.0, 0.0)
+        try:  # Ctrl-C ends the run cleanly: outputs are still written, reason `interrupted`
+            for tick in progress_bar(range(ticks), total=ticks, desc=scenario.name, unit="tick"):
+                observation = Observation(
+                    t=sim.time,
+                    estimate=self.estimator.estimate,
+                    latest=dict(self.latest),
+                    fresh=frozenset(self.fresh),
+                )
+                self.fresh.clear()
+                action = policy.act(observation)
+                command = sim.drive.clip(action.twist)
+                self._log(tick, truth, command, action.events)
+                logged = truth
+                if action.done:
+                    self.reason = _done_reason(scenario)
+                    self.ended_by_policy = True
+                    break
+                self._deliver(sim.step(command))
+                previous, truth = truth, sim.ground_truth()
+                self.distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
+                if sim.collisions:
+                    event = sim.collisions[0]
+                    self.reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
+                    break
+                if window is not None:
+                    window.append((truth.x, truth.y))
+                    if len(window) == window.maxlen and moved_in(window) < mission.stuck_distance_m:
+                        self.reason = (
+                            f"stuck: moved less than {mission.stuck_distance_m:g} m "
+                            f"in {mission.stuck_time_s:g} s"
+                        )
+                        break
+            else:
+                self.reason = "timeout"
+        except KeyboardInterrupt:
+            self.reason = "interrupted"
+            truth = sim.ground_truth()
+        if logged is None or truth.t > logged.t + 1e-9:  # the state the run ended in
+            self._log(len(self.trajectory.rows), truth, command, ())
+
+    def _log(self, tick: int, truth: GroundTruth, command: Twist, events: Iterable[Event]) -> None:
+        estimate = self.estimator.estimate
+        columns: dict[str, Any] = {
+            "t": truth.t,
+            "x": truth.x,
+            "y": truth.y,
+            "yaw": truth.yaw,
+            "lat": truth.latitude,
+            "lon": truth.longitude,
+            "v_cmd": command.v,
+            "w_cmd": command.w,
+            "target_index": -1,
+            "est_x": estimate.x,
+            "est_y": estimate.y,
+            "est_yaw": estimate.yaw,
+            "v": truth.v,
+            "w": truth.w,
+        }
+        columns.update(self.policy.score(truth.x, truth.y))
+        xte = columns.get("xte")
+        if xte is not None and math.isfinite(xte):
+            self.statistics.add(float(xte))
+        self.trajectory.append(**columns)
+        for observer in self.observers:
+            observer.on_tick(truth.t, tick, truth, command, columns)
+        for event in events:
+            self.events.append(light_event(event))
+            for observer in self.observers:
+                observer.on_event(event)
+
+    def _deliver(self, measurements: list[tuple[str, Any]]) -> None:
+        for name, measurement in measurements:
+            for_policy = self._decisions[name].popleft()
+            for observer in self.observers:
+                observer.on_measurement(name, measurement)
+            if for_policy:
+                self.estimator.on_measurement(name, measurement)
+                self.latest[name] = measurement
+                self.fresh.add(name)
+                self.delivered_to_policy[name] += 1
+
+    def metrics(self, scenario: ScenarioConfig, wall_s: float) -> RunMetrics:
+        sim = self.sim
+        outcome = dict(self.policy.outcome())
+        check_outcome(outcome)
+        success = self.ended_by_policy
+        reason = self.reason
+        judged = outcome.pop("success", None), outcome.pop("reason", None)
+        if not reason.startswith(_HARD_ENDINGS):  # done or timeout: the policy may judge
+            success = success if judged[0] is None else bool(judged[0])
+            reason = reason if judged[1] is None else str(judged[1])
+        statistics = self.statistics
+        values: dict[str, Any] = {
+            "scenario": scenario.name,
+            "seed": scenario.seed,
+            "success": success,
+            "reason": reason,
+            "sim_time_s": sim.time,
+            "wall_time_s": wall_s,
+            "real_time_factor": sim.time / wall_s if wall_s > 0 else 0.0,
+            "distance_m": self.distance,
+            "collisions": len(sim.collisions),
+            "collision_classes": tuple(sorted({event.obstacle_class for event in sim.collisions})),
+            "xte_mean_m": statistics.mean if statistics.count else None,
+            "xte_max_m": statistics.maximum if statistics.count else None,
+            "controller": scenario.controller.type if scenario.mission is not None else None,
+            "heading": scenario.heading.source,
+            "lidar_sweeps": self.delivered_to_policy.get("lidar", 0),
+        }
+        values.update(outcome)
+        if values.get("skips") is not None:
+            values["skips"] = tuple(values["skips"])
+        return RunMetrics(**values)
+
+
+def _done_reason(scenario: ScenarioConfig) -> str:
+    return "all waypoints reached" if scenario.mission is not None else "done"
