@@ -119,8 +119,10 @@ class Policy(Protocol):
 
     def outcome(self) -> dict[str, Any]:
         """The policy's part of the run's metrics (RunMetrics field names: waypoints_total,
-        waypoints_reached, skips, plans, ...) once the run is over; `success` and `reason`
-        given here override the runner's (e.g. a mission that ended with false skips)."""
+        waypoints_reached, skips, plans, ...) once the run is over. `success` and `reason`
+        given here override the runner's when the run ended by the policy's done or by the
+        timeout (e.g. a mission that ended with false skips), never a collision, being stuck or
+        an interruption."""
         ...
 
     def score(self, x: float, y: float) -> dict[str, float]:
