@@ -90,16 +90,20 @@ def test_the_installed_wheel_runs_from_outside_the_checkout(wheel, tmp_path):
     # The dependencies come from this environment (its .pth files, the editable husky-sim's
     # among them, are not processed from there), husky-sim itself only from the wheel.
     (site / "dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run(
+    # Without PYTHONPATH, and past any husky-sim pip finds elsewhere (a checkout's egg-info):
+    # the wheel's own files must land in the new environment.
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    install = subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(python), "install", "-q"]
-        + ["--no-deps", "--no-index", str(wheel)],
-        check=True,
+        + ["--no-deps", "--no-index", "--ignore-installed", str(wheel)],
+        env=env,
         capture_output=True,
+        text=True,
         timeout=300,
     )
+    assert install.returncode == 0, install.stderr
     work = tmp_path / "elsewhere"
     work.mkdir()
-    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     env["MUJOCO_GL"] = env.get("MUJOCO_GL", "egl")
     cli = str(venv / "bin" / "husky-sim")
 
@@ -114,8 +118,8 @@ def test_the_installed_wheel_runs_from_outside_the_checkout(wheel, tmp_path):
         env=env,
         capture_output=True,
         text=True,
-        check=True,
     )
+    assert where.returncode == 0, where.stderr
     assert Path(where.stdout.strip()).is_relative_to(venv)
 
     run = husky_sim("run", "open_field", "--duration", "3", "--no-record", "--out", "run")
