@@ -9,6 +9,7 @@ from husky_sim.errors import InputError
 from husky_sim.perception.voxels import (
     batch_coordinates,
     devoxelize,
+    group_voxels,
     points_xyz,
     voxel_centres,
     voxelize,
@@ -80,3 +81,28 @@ def test_batch_coordinates_stack_clouds_in_order() -> None:
     assert np.array_equal(coordinates[: first.voxel_count, 0], np.zeros(first.voxel_count))
     assert np.array_equal(coordinates[first.voxel_count :, 1:], second.coordinates)
     assert features.shape[0] == coordinates.shape[0]
+
+
+def reference_grouping(integer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    unique, inverse, counts = np.unique(integer, axis=0, return_inverse=True, return_counts=True)
+    return unique.astype(np.int32), inverse.reshape(-1), counts
+
+
+@pytest.mark.parametrize("scale", [3.0, 4.0e5])  # the packed value sort, and its argsort fallback
+def test_grouping_equals_numpy_unique_on_narrow_and_wide_clouds(scale: float) -> None:
+    generator = np.random.default_rng(5)
+    integer = np.floor(generator.uniform(-scale, scale, (4000, 3))).astype(np.int64)
+    integer[2000:] = integer[:2000]  # every voxel hit twice at least
+    coordinates, point_to_voxel, point_counts = group_voxels(np.ascontiguousarray(integer.T))
+    expected = reference_grouping(integer)
+    assert coordinates.dtype == np.int32 and np.array_equal(coordinates, expected[0])
+    assert np.array_equal(point_to_voxel, expected[1])
+    assert np.array_equal(point_counts, expected[2])
+
+
+def test_far_points_voxelise_and_beyond_range_is_an_input_error() -> None:
+    points = np.array([[1.0e5, -1.0e5, 3.0], [0.0, 0.0, 0.0], [-1.0e5, 1.0e5, -2.0]], np.float32)
+    voxels = voxelize(points, 0.2)
+    assert voxels.coordinates.tolist() == [[-500000, 500000, -10], [0, 0, 0], [500000, -500000, 15]]
+    with pytest.raises(InputError, match="beyond"):
+        voxelize(np.array([[3.0e5, 0.0, 0.0]], np.float32), 0.2)

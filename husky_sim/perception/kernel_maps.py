@@ -54,6 +54,27 @@ def _shift(dx: int, dy: int, dz: int) -> int:
     return (dx << (2 * _AXIS_BITS)) + (dy << _AXIS_BITS) + dz
 
 
+_SPATIAL_MASK = (1 << (3 * _AXIS_BITS)) - 1
+_HALF_FIELDS = sum(((1 << (_AXIS_BITS - 1)) - 1) << (axis * _AXIS_BITS) for axis in range(3))
+_HALF_OFFSET = sum((_AXIS_OFFSET >> 1) << (axis * _AXIS_BITS) for axis in range(3))
+
+
+def parent_keys(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Keys of the stride-2 parents floor(coordinate / 2) of packed keys, and each key's parity
+    offset (x % 2) * 4 + (y % 2) * 2 + z % 2, computed on the keys themselves.
+
+    A field holds c + 2^17; floor(c / 2) + 2^17 = (field >> 1) + 2^16, so one shift, one mask
+    and one add give all three axes (measured ~8x faster than through the coordinates); the
+    parity of a field is the parity of c.
+    """
+    spatial = keys & _SPATIAL_MASK
+    parents = (keys - spatial) | (((spatial >> 1) & _HALF_FIELDS) + _HALF_OFFSET)
+    parity = ((keys >> (2 * _AXIS_BITS)) & 1) << 2
+    parity |= ((keys >> _AXIS_BITS) & 1) << 1
+    parity |= keys & 1
+    return parents, parity
+
+
 class KernelMap:
     """Which input row each output row reads at each kernel offset, as a neighbour table.
 
@@ -125,19 +146,23 @@ class KernelMap:
         output row (int64 (output_count,)); None for any other map."""
         if not self._single_checked:
             self._single_checked = True
-            active = self._table != self.input_count
-            if self.identity_offset < 0 and bool((active.sum(axis=1) == 1).all()):
-                offsets = np.argmax(active, axis=1)
-                rows = self._table[np.arange(self.output_count), offsets]
-                self._single = torch.from_numpy(rows * self.volume + offsets)
+            # One pair per output row needs as many pairs as rows: checked first, for free.
+            if self.identity_offset < 0 and self.pair_count == self.output_count:
+                active = self._table != self.input_count
+                if bool((active.sum(axis=1) == 1).all()):
+                    offsets = np.argmax(active, axis=1)
+                    rows = self._table[np.arange(self.output_count), offsets]
+                    self._single = torch.from_numpy(rows * self.volume + offsets)
         return self._single
 
 
 class _Level:
-    """One coordinate set: (N, 4) coordinates, their keys sorted, and the sorting permutation."""
+    """One coordinate set: its keys (row order), the keys sorted and the sorting permutation;
+    the (N, 4) coordinates are unpacked from the keys on first use."""
 
-    def __init__(self, coordinates: np.ndarray, keys: np.ndarray) -> None:
-        self.coordinates = coordinates
+    def __init__(self, keys: np.ndarray, coordinates: np.ndarray | None = None) -> None:
+        self.keys = keys
+        self._coordinates = coordinates
         self.size = int(keys.shape[0])
         self.sorter: np.ndarray | None = None
         self.sorted_keys = keys
@@ -146,6 +171,12 @@ class _Level:
             self.sorted_keys = keys[self.sorter]
             if bool((self.sorted_keys[1:] == self.sorted_keys[:-1]).any()):
                 raise ValueError("coordinates: duplicate voxel coordinates")
+
+    @property
+    def coordinates(self) -> np.ndarray:
+        if self._coordinates is None:
+            self._coordinates = unpack_keys(self.keys)
+        return self._coordinates
 
     def find(self, query: np.ndarray) -> np.ndarray:
         """Row (original order) of each query key, or `size` where the key is absent."""
@@ -186,7 +217,7 @@ class CoordinateManager:
                 raise ValueError(f"coordinates: spatial index beyond +-{limit}")
             if int(coordinates[:, 0].min()) < 0 or int(coordinates[:, 0].max()) >= _MAX_BATCH:
                 raise ValueError(f"coordinates: batch index outside [0, {_MAX_BATCH})")
-        self._levels = [_Level(coordinates, pack_keys(coordinates))]
+        self._levels = [_Level(pack_keys(coordinates), coordinates)]
         self._maps: dict[tuple[str, int, int], KernelMap] = {}
 
     def coordinates(self, level: int) -> torch.Tensor:
@@ -207,23 +238,24 @@ class CoordinateManager:
         """Kernel map of a k^3 stride-2 convolution from `level` to `level + 1`."""
         key = ("downsample", level, kernel_size)
         if key not in self._maps:
-            fine = self._levels[level]
-            parents = fine.coordinates.copy()
-            parents[:, 1:] >>= 1  # arithmetic shift: floor(coordinate / 2), negatives included
-            parent_keys = pack_keys(parents)
-            if len(self._levels) == level + 1:
-                coarse_keys = np.sort(parent_keys)  # sort + dedupe: faster than np.unique here
-                if coarse_keys.size:
-                    coarse_keys = coarse_keys[np.append(True, coarse_keys[1:] != coarse_keys[:-1])]
-                self._levels.append(_Level(unpack_keys(coarse_keys), coarse_keys))
-            coarse = self._levels[level + 1]
-            if kernel_size == 2:
-                down, up = _parity_maps(fine, coarse, parents, parent_keys)
-                self._maps[key] = down
-                self._maps[("upsample", level, kernel_size)] = up
-            else:
-                self._maps[key] = _strided_map(fine, coarse, kernel_size)
+            self._build_downsample(level, kernel_size)
         return self._maps[key]
+
+    def _build_downsample(self, level: int, kernel_size: int) -> None:
+        fine = self._levels[level]
+        parents, parity = parent_keys(fine.keys)
+        if len(self._levels) == level + 1:
+            coarse_keys = np.sort(parents)  # sort + dedupe: faster than np.unique here
+            if coarse_keys.size:
+                coarse_keys = coarse_keys[np.append(True, coarse_keys[1:] != coarse_keys[:-1])]
+            self._levels.append(_Level(coarse_keys))
+        coarse = self._levels[level + 1]
+        if kernel_size == 2:
+            down, up = _parity_maps(fine, coarse, parents, parity)
+            self._maps[("downsample", level, kernel_size)] = down
+            self._maps[("upsample", level, kernel_size)] = up
+        else:
+            self._maps[("downsample", level, kernel_size)] = _strided_map(fine, coarse, kernel_size)
 
     def upsample_map(self, level: int, kernel_size: int) -> KernelMap:
         """The downsampling map from `level` to `level + 1`, transposed (cached separately)."""
@@ -271,15 +303,14 @@ def _submanifold_map(level: _Level, kernel_size: int) -> KernelMap:
 
 
 def _parity_maps(
-    fine: _Level, coarse: _Level, parents: np.ndarray, parent_keys: np.ndarray
+    fine: _Level, coarse: _Level, parents: np.ndarray, offsets: np.ndarray
 ) -> tuple[KernelMap, KernelMap]:
     """Kernel 2, stride 2: every fine voxel feeds exactly one coarse voxel, at offset = parity.
 
+    `parents`: the parent key of each fine row; `offsets`: its parity offset (`parent_keys`).
     Returns the downsampling map and its transpose (one parent per fine voxel: single source).
     """
-    parity = fine.coordinates[:, 1:] - 2 * parents[:, 1:]
-    offsets = parity[:, 0] * 4 + parity[:, 1] * 2 + parity[:, 2]
-    parent_rows = coarse.find(parent_keys)
+    parent_rows = coarse.find(parents)
     table = np.full((coarse.size, 8), fine.size, dtype=np.int64)
     table[parent_rows, offsets] = np.arange(fine.size)
     down = KernelMap(table, fine.size, pair_count=fine.size)

@@ -85,10 +85,12 @@ METHODS: tuple[str, ...] = ("auto", "pairs", "table", "single")
 
 def gather_rows(features: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
     """features[rows] along dim 0. Without autograd on CPU it runs as numpy.take, measured 2-4x
-    faster than torch.index_select for these many small rows; the values are identical."""
+    faster than torch.index_select for these many small rows; the values are identical. The
+    rows are valid by construction, so take's mode "wrap" (no out-of-range error path; same
+    result for valid rows) is used: measured 10-20% faster than the default "raise"."""
     if features.requires_grad or features.device.type != "cpu" or rows.device.type != "cpu":
         return features.index_select(0, rows)
-    return torch.from_numpy(np.take(features.numpy(), rows.numpy(), axis=0))
+    return torch.from_numpy(np.take(features.numpy(), rows.numpy(), axis=0, mode="wrap"))
 
 
 def apply_kernel_map(

@@ -110,7 +110,8 @@ class TraversabilityClassifier:
             return Classification(
                 empty, np.zeros(xyz.shape[0], np.float32), 0.0, valid, none, none.copy()
             )
-        kept = xyz[valid]
+        all_valid = bool(valid.all())  # the usual case: no copy, no scatter back
+        kept = xyz if all_valid else xyz[valid]
         if self.backend == "ground_truth":
             names = getattr(points, "dtype", np.dtype(float)).names or ()
             if "traversable" not in names:
@@ -123,18 +124,20 @@ class TraversabilityClassifier:
         else:
             scores = self.network.classify(kept)
             decided = scores >= self.threshold
-        probabilities = np.zeros(xyz.shape[0], dtype=np.float32)
-        probabilities[valid] = scores
-        mask = np.zeros(xyz.shape[0], dtype=bool)
-        mask[valid] = decided
-        kept = kept.astype(np.float64)
+        if all_valid:
+            probabilities, mask = scores, decided
+        else:
+            probabilities = np.zeros(xyz.shape[0], dtype=np.float32)
+            probabilities[valid] = scores
+            mask = np.zeros(xyz.shape[0], dtype=bool)
+            mask[valid] = decided
         return Classification(
             mask,
             probabilities,
             time.perf_counter() - started,
             valid,
-            kept[decided],
-            kept[~decided],
+            kept[decided].astype(np.float64),
+            kept[~decided].astype(np.float64),
         )
 
     @staticmethod

@@ -104,29 +104,64 @@ def voxelize(
     if not np.isfinite(xyz).all():
         bad = int((~np.isfinite(xyz).all(axis=1)).sum())
         raise InputError(f"points: {bad} point(s) with NaN or infinite coordinates")
-    integer = np.floor(xyz / np.float32(voxel_size)).astype(np.int64)
-    if integer.size and np.abs(integer).max() >= _KEY_OFFSET:
+    # Axis-major (3, N): numpy's per-axis reductions and shifts are several times faster on
+    # contiguous rows than on the columns of an (N, 3) array (measured).
+    scaled = np.ascontiguousarray(xyz.T)
+    scaled /= np.float32(voxel_size)
+    axes = np.floor(scaled, out=scaled).astype(np.int64)
+    low, high = axes.min(axis=1, initial=0), axes.max(axis=1, initial=0)
+    if max(-int(low.min()), int(high.max())) >= _KEY_OFFSET:
         raise InputError(f"points: coordinate beyond {_KEY_OFFSET * voxel_size:.0f} m")
-    keys = pack_keys(integer)
-    # Sort-based grouping (measured faster than np.unique with inverse and counts).
-    order = np.argsort(keys, kind="stable")
-    ordered = keys[order]
-    starts = np.flatnonzero(np.append(True, ordered[1:] != ordered[:-1])) if keys.size else order
-    unique_keys = ordered[starts]
-    point_counts = np.diff(np.append(starts, keys.shape[0]))
-    point_to_voxel = np.empty(keys.shape[0], dtype=np.int64)
-    point_to_voxel[order] = np.cumsum(np.append(False, ordered[1:] != ordered[:-1]))
-    columns = [np.ones(unique_keys.shape[0], dtype=np.float32)]
+    coordinates, point_to_voxel, point_counts = group_voxels(axes)
+    columns = [np.ones(coordinates.shape[0], dtype=np.float32)]
     if features == "occupancy_height":
-        height_sum = np.bincount(point_to_voxel, weights=xyz[:, 2], minlength=len(unique_keys))
+        height_sum = np.bincount(point_to_voxel, weights=xyz[:, 2], minlength=len(coordinates))
         columns.append((height_sum / np.maximum(point_counts, 1)).astype(np.float32))
     return Voxelization(
-        coordinates=unpack_keys(unique_keys),
+        coordinates=coordinates,
         point_to_voxel=point_to_voxel,
-        point_counts=point_counts.astype(np.int64),
+        point_counts=point_counts,
         features=np.stack(columns, axis=-1),
         voxel_size=float(voxel_size),
     )
+
+
+def group_voxels(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unique voxels of N points given as axis-major (3, N) int64 voxel indices, in
+    lexicographic (x, y, z) order: coordinates int32 (M, 3), point_to_voxel int64 (N,) and
+    point_counts int64 (M,).
+
+    Each point's key relative to the cloud's bounding box, with the point's index in the low
+    bits, fits one int64 for any scan (the bits of the three spans plus those of N, up to 63):
+    one value sort of those (numpy's SIMD sort) replaces an argsort of the keys, measured 2-3x
+    faster at 120k points. A wider cloud falls back to the argsort; both give the same result.
+    """
+    count = axes.shape[1]
+    if count == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return np.zeros((0, 3), dtype=np.int32), empty, empty
+    shifted = axes - axes.min(axis=1, keepdims=True)
+    axis_bits = [int(span).bit_length() for span in shifted.max(axis=1)]
+    index_bits = max(count - 1, 1).bit_length()
+    if sum(axis_bits) + index_bits <= 63:
+        keys = (shifted[0] << (axis_bits[1] + axis_bits[2])) | (shifted[1] << axis_bits[2])
+        keys |= shifted[2]
+        keys <<= index_bits
+        keys |= np.arange(count, dtype=np.int64)
+        keys.sort()
+        order = keys & ((1 << index_bits) - 1)
+        ordered = keys >> index_bits
+    else:
+        keys = pack_keys(axes.T)
+        order = np.argsort(keys)
+        ordered = keys[order]
+    changes = ordered[1:] != ordered[:-1]
+    starts = np.flatnonzero(np.append(True, changes))
+    point_counts = np.diff(np.append(starts, count))
+    point_to_voxel = np.empty(count, dtype=np.int64)
+    point_to_voxel[order] = np.cumsum(np.append(False, changes))
+    coordinates = np.ascontiguousarray(axes[:, order[starts]].T, dtype=np.int32)
+    return coordinates, point_to_voxel, point_counts
 
 
 def voxel_centres(coordinates: np.ndarray, voxel_size: float) -> np.ndarray:
