@@ -15,6 +15,11 @@ It stops when the policy is done (success), on a collision, when stuck (the scen
 mission.stuck_time_s / stuck_distance_m; only with a mission), at the scenario's duration
 (timeout), or on Ctrl-C (reason `interrupted`); the outputs are written in every case.
 
+The loop can also be driven from outside, one tick at a time: `start()` (the first
+Observation), `step(twist)` (the next one and why the run ends there, if it does), `finish()`
+(the RunResult); `run()` is that loop with the policy's `act` in it. The dm_env environment
+(husky_sim.env) steps a Runner so.
+
 On-demand sensors (those with `skip`, the LiDAR): a sample is cast when the policy or an
 observer wants it, and given to the policy only if the policy wanted it, so what the observers
 (the recording) ask for never changes the run.
@@ -43,7 +48,7 @@ from husky_sim.recording.outputs import TrajectoryLog, write_metrics
 from husky_sim.results import RunMetrics, RunResult, check_outcome, trajectory_array
 from husky_sim.scenario import ScenarioConfig
 from husky_sim.sensors.sensors_config import SensorsConfig
-from husky_sim.sensors.suite import attach_sensors
+from husky_sim.sensors.suite import SensorSuite, attach_sensors
 from husky_sim.sim.husky import ROOT_BODY
 from husky_sim.sim.simulation import GroundTruth, Simulation
 from husky_sim.sim.world import build_world
@@ -103,7 +108,14 @@ def moved_in(window: deque) -> float:
 
 class Runner:
     """One run of `policy` in `scenario`. out_dir: where trajectory.csv, metrics.json (and with
-    record, run.rrd) go; None writes nothing. observers: extra observers (husky_sim.observers)."""
+    record, run.rrd) go; None writes nothing. observers: extra observers (husky_sim.observers).
+
+    `run()` runs it to the end. The same run can be stepped from outside (the dm_env
+    environment, husky_sim.env, does): `start()` gives the first Observation, each
+    `step(twist)` one control period, `finish()` the RunResult. run() is exactly
+    start, then `step(act(observation))` until a step ends the run, then finish. A Runner runs
+    once.
+    """
 
     def __init__(
         self,
@@ -121,16 +133,57 @@ class Runner:
         self.observers = list(observers)
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.record = record and self.out_dir is not None
+        self.ticks = int(math.ceil(scenario.duration / scenario.simulation.control_period - 1e-9))
+        self._loop: _Loop | None = None
+        self._suite: SensorSuite | None = None
+        self._active: list[Observer] = []  # the observers of the started run, recorder included
+        self._wall_start = 0.0
+        self._closed = False
 
     def run(self) -> RunResult:
         """Run to the end (see the module docstring); write the outputs; return the result."""
-        wall_start = time.perf_counter()
+        observation = self.start()
+        policy = self.policy
+        try:  # Ctrl-C ends the run cleanly: outputs are still written, reason `interrupted`
+            for _ in progress_bar(
+                range(self.ticks), total=self.ticks, desc=self.scenario.name, unit="tick"
+            ):
+                action = policy.act(observation)
+                observation, ended = self.step(action.twist, action.events, done=action.done)
+                if ended is not None:
+                    break
+            else:  # no tick at all (a duration shorter than one control period)
+                self._started().reason = self._started().reason or "timeout"
+        except KeyboardInterrupt:
+            self._started().interrupt()
+        except BaseException:
+            self.close()
+            raise
+        return self.finish()
+
+    @property
+    def simulation(self) -> Simulation:
+        """The started run's simulation (its model and MjData)."""
+        return self._started().sim
+
+    @property
+    def truth(self) -> GroundTruth:
+        """The robot's true state after the latest step (at start: the settled start pose)."""
+        return self._started().truth
+
+    def start(self) -> Observation:
+        """Build the world, the simulation, the sensor suite and the pose estimator; reset the
+        policy; start the observers. Returns the first Observation (t = 0, no measurement)."""
+        if self._loop is not None or self._closed:
+            raise RuntimeError("start: this Runner has run already (a Runner runs once)")
+        self._wall_start = time.perf_counter()
         scenario = self.scenario
         sim = Simulation(
             build_world(scenario.world), scenario.simulation, scenario.drive, scenario.start
         )
         suite = attach_sensors(sim, scenario.sensors, scenario.seed)
         observers = list(self.observers)
+        self._suite, self._active = suite, observers
         try:
             geometry = robot_geometry(sim.model, scenario.sensors)
             context = PolicyContext(
@@ -145,18 +198,59 @@ class Runner:
             loop = _Loop(scenario, sim, self.policy, observers, geometry, suite.sensors)
             for observer in observers:
                 observer.on_start(sim, scenario)
-            loop.run(scenario)
-            metrics = loop.metrics(scenario, time.perf_counter() - wall_start)
+        except BaseException:
+            self.close()
+            raise
+        self._loop = loop
+        return loop.observe()
+
+    def step(
+        self, twist: Twist, events: Iterable[Event] = (), done: bool = False
+    ) -> tuple[Observation, str | None]:
+        """One control tick: log its trajectory row (the command, clipped to the drive's limits,
+        and `events`), then, unless `done` (the policy's mission is over: the run ends here),
+        step the simulation one control period, deliver its measurements and check the stop
+        conditions. Returns the next Observation and why the run ends at this tick (None: it
+        goes on): `all waypoints reached` / `done`, `collision with ...`, `stuck: ...`,
+        `timeout` (the scenario's duration). Stepping on after an ending is allowed (the
+        environment does after `stuck`); the run keeps the first reason."""
+        loop = self._started()
+        return loop.observation_after(loop.tick(twist, events, done, self.ticks))
+
+    def finish(self) -> RunResult:
+        """Log the state the run ended in, build the metrics, write the outputs (out_dir),
+        tell the observers and close them and the sensors. Before any ending the reason is
+        `stopped`."""
+        loop = self._started()
+        try:
+            loop.log_end_state()
+            metrics = loop.metrics(self.scenario, time.perf_counter() - self._wall_start)
             if self.out_dir is not None:
                 loop.trajectory.write(self.out_dir / "trajectory.csv")
                 write_metrics(self.out_dir / "metrics.json", metrics.to_json_dict())
-            for observer in observers:
+            for observer in self._active:
                 observer.on_end(metrics)
         finally:
-            for observer in observers:
-                observer.close()
-            suite.close()
+            self.close()
         return RunResult(metrics, trajectory_array(loop.trajectory.rows), loop.events, self.out_dir)
+
+    def close(self) -> None:
+        """Close the observers and the sensor suite (finish does; idempotent). For a run left
+        unfinished, e.g. an environment reset mid-episode."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            for observer in self._active:
+                observer.close()
+        finally:
+            if self._suite is not None:
+                self._suite.close()
+
+    def _started(self) -> _Loop:
+        if self._loop is None:
+            raise RuntimeError("Runner: call start() first")
+        return self._loop
 
 
 class _Loop:
@@ -171,6 +265,7 @@ class _Loop:
         geometry: RobotGeometry,
         sensors: dict[str, object],
     ) -> None:
+        self.scenario = scenario
         self.sim = sim
         self.policy = policy
         self.observers = observers
@@ -191,6 +286,15 @@ class _Loop:
         self.distance = 0.0
         self.reason = ""
         self.ended_by_policy = False
+        self.ticks_done = 0
+        mission = scenario.mission
+        self.window: deque | None = None
+        if mission is not None:
+            period = scenario.simulation.control_period
+            self.window = deque(maxlen=max(2, int(round(mission.stuck_time_s / period)) + 1))
+        self.truth = sim.ground_truth()
+        self.logged: GroundTruth | None = None
+        self.command = Twist(0.0, 0.0)
 
     def _demand(self, name: str, skippable: bool) -> Callable[[float], bool]:
         decisions = self._decisions[name]
@@ -205,56 +309,62 @@ class _Loop:
 
         return wanted
 
-    def run(self, scenario: ScenarioConfig) -> None:
-        sim, policy = self.sim, self.policy
-        period = scenario.simulation.control_period
-        ticks = int(math.ceil(scenario.duration / period - 1e-9))
-        mission = scenario.mission
-        window: deque | None = None
-        if mission is not None:
-            window = deque(maxlen=max(2, int(round(mission.stuck_time_s / period)) + 1))
-        truth = sim.ground_truth()
-        logged: GroundTruth | None = None
-        command = Twist(0.0, 0.0)
-        try:  # Ctrl-C ends the run cleanly: outputs are still written, reason `interrupted`
-            for tick in progress_bar(range(ticks), total=ticks, desc=scenario.name, unit="tick"):
-                observation = Observation(
-                    t=sim.time,
-                    estimate=self.estimator.estimate,
-                    latest=dict(self.latest),
-                    fresh=frozenset(self.fresh),
+    def observe(self) -> Observation:
+        """The Observation of the coming tick; the measurements in it are no longer fresh."""
+        observation = Observation(
+            t=self.sim.time,
+            estimate=self.estimator.estimate,
+            latest=dict(self.latest),
+            fresh=frozenset(self.fresh),
+        )
+        self.fresh.clear()
+        return observation
+
+    def observation_after(self, ended: str | None) -> tuple[Observation, str | None]:
+        if ended is not None and not self.reason:
+            self.reason = ended
+        return self.observe(), ended
+
+    def tick(self, twist: Twist, events: Iterable[Event], done: bool, ticks: int) -> str | None:
+        """One tick (Runner.step); why the run ends at it, or None."""
+        sim = self.sim
+        self.command = sim.drive.clip(twist)
+        self._log(self.ticks_done, self.truth, self.command, events)
+        self.ticks_done += 1
+        self.logged = self.truth
+        if done:
+            self.ended_by_policy = self.ended_by_policy or not self.reason
+            return _done_reason(self.scenario)
+        self._deliver(sim.step(self.command))
+        previous, self.truth = self.truth, sim.ground_truth()
+        truth = self.truth
+        self.distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
+        if sim.collisions:
+            event = sim.collisions[0]
+            return f"collision with {event.obstacle_class} ({event.obstacle_geom})"
+        window, mission = self.window, self.scenario.mission
+        if window is not None:
+            window.append((truth.x, truth.y))
+            if len(window) == window.maxlen and moved_in(window) < mission.stuck_distance_m:
+                return (
+                    f"stuck: moved less than {mission.stuck_distance_m:g} m "
+                    f"in {mission.stuck_time_s:g} s"
                 )
-                self.fresh.clear()
-                action = policy.act(observation)
-                command = sim.drive.clip(action.twist)
-                self._log(tick, truth, command, action.events)
-                logged = truth
-                if action.done:
-                    self.reason = _done_reason(scenario)
-                    self.ended_by_policy = True
-                    break
-                self._deliver(sim.step(command))
-                previous, truth = truth, sim.ground_truth()
-                self.distance += math.hypot(truth.x - previous.x, truth.y - previous.y)
-                if sim.collisions:
-                    event = sim.collisions[0]
-                    self.reason = f"collision with {event.obstacle_class} ({event.obstacle_geom})"
-                    break
-                if window is not None:
-                    window.append((truth.x, truth.y))
-                    if len(window) == window.maxlen and moved_in(window) < mission.stuck_distance_m:
-                        self.reason = (
-                            f"stuck: moved less than {mission.stuck_distance_m:g} m "
-                            f"in {mission.stuck_time_s:g} s"
-                        )
-                        break
-            else:
-                self.reason = "timeout"
-        except KeyboardInterrupt:
-            self.reason = "interrupted"
-            truth = sim.ground_truth()
-        if logged is None or truth.t > logged.t + 1e-9:  # the state the run ended in
-            self._log(len(self.trajectory.rows), truth, command, ())
+        return "timeout" if self.ticks_done >= ticks else None
+
+    def interrupt(self) -> None:
+        """Ctrl-C: the run ends in the state the simulation is in."""
+        self.reason = "interrupted"
+        self.truth = self.sim.ground_truth()
+
+    def log_end_state(self) -> None:
+        """Log the state the run ended in, unless the last row already shows it."""
+        if not self.reason:
+            self.reason = "stopped"
+        truth = self.truth
+        if self.logged is None or truth.t > self.logged.t + 1e-9:
+            self._log(len(self.trajectory.rows), truth, self.command, ())
+            self.logged = truth
 
     def _log(self, tick: int, truth: GroundTruth, command: Twist, events: Iterable[Event]) -> None:
         estimate = self.estimator.estimate
