@@ -7,6 +7,7 @@ runs the CLI from a folder outside the checkout.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -48,9 +49,19 @@ def test_metadata_has_an_spdx_licence_and_no_wheel_build_requirement():
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
+    # Built from a copy: an in-tree build would leave build/ and an egg-info in the checkout,
+    # whose stale entry points a later pytest session would load as a second husky-sim.
+    source = out / "source"
+    shutil.copytree(
+        ROOT,
+        source,
+        ignore=shutil.ignore_patterns(
+            ".git", ".venv", "runs", "build", "data", "*.egg-info", "__pycache__", ".*_cache"
+        ),
+    )
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q"]
-        + ["-w", str(out), str(ROOT)],
+        + ["-w", str(out), str(source)],
         check=True,
         capture_output=True,
         timeout=300,
