@@ -30,7 +30,9 @@ test: setup
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
 
+# The bench extra (mujoco-lidar) first, so that lidar_vs_mujoco_lidar_ratio is never null.
 bench: setup
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[bench]'
 	$(BIN)/husky-sim bench
 
 clean:

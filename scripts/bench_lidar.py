@@ -5,7 +5,7 @@ The world stands in for obstacle_course: a 256x256 heightfield terrain of 100 m 
 driving at 1 m/s while turning at 0.5 rad/s (so sweep motion is on).
 
     .venv/bin/python scripts/bench_lidar.py [--runs 15] [--obstacles 300] [--cells 256] [--json]
-    .venv/bin/python scripts/bench_lidar.py --world worlds/obstacle_course.yaml
+    .venv/bin/python scripts/bench_lidar.py --world worlds/obstacle_course.yaml [--tessellated]
 
 With --world the scene is the project's own world (built by husky_sim.sim.world) with the Husky
 at the origin, driving the same twist.
@@ -122,6 +122,11 @@ def main() -> None:
     parser.add_argument(
         "--quiet", action="store_true", help="keep only scans during which nothing else ran"
     )
+    parser.add_argument(
+        "--tessellated",
+        action="store_true",
+        help="tessellate the primitives at 3 mm (the scene before exact primitives)",
+    )
     parser.add_argument("--json", action="store_true")
     arguments = parser.parse_args()
     rng = np.random.default_rng(0)
@@ -140,11 +145,14 @@ def main() -> None:
     data.qvel[:6] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.5]
     mujoco.mj_forward(model, data)
     start = time.perf_counter()
-    raycaster = Raycaster.from_model(model, data, semantics)
+    raycaster = Raycaster.from_model(
+        model, data, semantics, exact_primitives=not arguments.tessellated
+    )
     build_ms = 1e3 * (time.perf_counter() - start)
     results: dict[str, object] = {
         "scene_build_ms": round(build_ms, 1),
         "triangles": raycaster.triangle_count,
+        "exact_primitives": len(raycaster.exact.primitives),
         "lidar_scan_ms": {},
         "lidar_scan_min_ms": {},
         "rejected_batches": {},
@@ -163,7 +171,10 @@ def main() -> None:
     if arguments.json:
         print(json.dumps(results))
         return
-    print(f"scene: {results['triangles']} triangles, built in {build_ms:.0f} ms")
+    print(
+        f"scene: {results['triangles']} triangles, {results['exact_primitives']} exact "
+        f"primitives, built in {build_ms:.0f} ms"
+    )
     for columns, median in results["lidar_scan_ms"].items():
         points = results["points"][columns]
         fastest = results["lidar_scan_min_ms"][columns]

@@ -22,7 +22,7 @@ from husky_sim.sensors.embree import (
 )
 from husky_sim.sensors.raycast import _box, _lathe, _sphere_profile
 
-NO_PLANES = (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+NO_SHAPES = ray_kernels.no_exact_shapes()
 
 
 # Tests of the binding on the real library: skipped (with the reason) where it cannot load.
@@ -36,8 +36,9 @@ def _cast(scene: EmbreeScene, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     distance = np.empty(len(rays), dtype=np.float32)
     geometry = np.empty(len(rays), dtype=np.uint32)
     normal = np.empty((len(rays), 3), dtype=np.float32)
-    ray_kernels.cast_with_planes(
-        scene.intersect8, scene.handle, rays, 0, len(rays), *NO_PLANES, distance, geometry, normal
+    triangles = ray_kernels.TriangleScene(scene.intersect8, scene.handle, scene.geometry_count)
+    ray_kernels.cast_exact_first(
+        triangles, NO_SHAPES, rays, 0, len(rays), distance, geometry, normal
     )
     return distance, geometry, normal
 
@@ -74,9 +75,13 @@ def test_a_ray_stops_at_its_far_limit():
     distance = np.empty(2, np.float32)
     geometry = np.empty(2, np.uint32)
     normal = np.empty((2, 3), np.float32)
-    ray_kernels.cast_with_planes(
-        scene.intersect8, scene.handle, rays, 0, len(rays), plane, np.array([1], np.uint32),
-        distance, geometry, normal,
+    shapes = ray_kernels.no_exact_shapes()._replace(
+        planes=plane, plane_geometry=np.array([1], np.uint32)
+    )
+    ray_kernels.cast_exact_first(
+        ray_kernels.TriangleScene(scene.intersect8, scene.handle, scene.geometry_count),
+        shapes,
+        rays, 0, len(rays), distance, geometry, normal,
     )  # fmt: skip
     np.testing.assert_allclose(distance, [2.0, np.inf], rtol=1e-6)
     assert geometry.tolist() == [1, int(MISS)]

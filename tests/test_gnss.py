@@ -12,7 +12,7 @@ import pytest
 from husky_sim.config import from_mapping
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
-from husky_sim.sensors.gnss import FixStatus, Gnss, GnssConfig, NavSatFix
+from husky_sim.sensors.gnss import FixStatus, Gnss, GnssConfig, NavSatFix, SkyScene
 from husky_sim.sensors.raycast import Raycaster
 from husky_sim.sim.semantics import CLASS_IDS, GeomSemantics
 
@@ -186,6 +186,61 @@ def test_deterministic_for_a_seed(yard):
     other = run(receiver(yard, seed=5, sky=True), data, 30)
     assert [fix.x for fix in first] == [fix.x for fix in second]
     assert [fix.x for fix in first] != [fix.x for fix in other]
+
+
+def forest(seed: int = 3, count: int = 120) -> tuple[mujoco.MjModel, Raycaster]:
+    """Primitives of every kind, sizes and heights scattered over 60 m x 60 m, and a floor."""
+    rng = np.random.default_rng(seed)
+    kinds = ("sphere", "capsule", "ellipsoid", "cylinder", "box")
+    geoms = ['<geom name="floor" type="plane" size="0 0 1"/>', '<site name="gnss_antenna"/>']
+    for index in range(count):
+        x, y = rng.uniform(-30.0, 30.0, 2)
+        z = rng.uniform(0.0, 8.0)
+        size = " ".join(f"{value:.3f}" for value in rng.uniform(0.1, 2.0, 3))
+        euler = " ".join(f"{value:.3f}" for value in rng.uniform(-1.0, 1.0, 3))
+        geoms.append(
+            f'<geom name="g{index}" type="{kinds[index % 5]}" size="{size}" '
+            f'pos="{x:.3f} {y:.3f} {z:.3f}" euler="{euler}"/>'
+        )
+    model = mujoco.MjModel.from_xml_string(
+        f"<mujoco><worldbody>{''.join(geoms)}</worldbody></mujoco>"
+    )
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, Raycaster.from_model(model, data, raycaster_semantics(model))
+
+
+def raycaster_semantics(model: mujoco.MjModel) -> GeomSemantics:
+    """Geom 0 the ground, every other geom a tree."""
+    class_id = np.full(model.ngeom, CLASS_IDS["tree"], dtype=np.int16)
+    class_id[0] = CLASS_IDS["ground"]
+    return GeomSemantics(class_id, class_id == CLASS_IDS["ground"])
+
+
+def test_sky_rays_meet_only_reachable_primitives_with_the_same_hits():
+    model, raycaster = forest()
+    config = GnssConfig()
+    rng = np.random.default_rng(0)
+    semantics = raycaster_semantics(model)
+    directions = Gnss(config, model, semantics, LocalFrame(), rng, raycaster).sky_directions
+    sky = SkyScene(raycaster, config.elevation_mask, config.sky_ray_length_m)
+    antenna, kept, blocked = np.array([0.0, 0.0, 0.8]), [], []
+    for step in range(400):
+        if step % 50 == 0:  # jump somewhere else, then walk
+            antenna = np.array([*rng.uniform(-25.0, 25.0, 2), rng.uniform(0.3, 3.0)])
+        antenna = antenna + rng.normal(0.0, [0.2, 0.2, 0.01])
+        origins = np.broadcast_to(antenna, directions.shape)
+        full = raycaster.cast(origins, directions)
+        scene = sky.around(antenna)
+        culled = scene.cast(origins, directions)
+        counted = full.distance <= config.sky_ray_length_m
+        assert np.array_equal(culled.distance <= config.sky_ray_length_m, counted)
+        assert np.array_equal(culled.distance[counted], full.distance[counted])
+        assert np.array_equal(culled.geom_id[counted], full.geom_id[counted])
+        kept.append(len(scene.exact.primitives))
+        blocked.append(counted.mean())
+    assert 0.02 < np.mean(blocked) < 0.9  # the test sees both open and blocked sky
+    assert np.mean(kept) < 0.6 * len(raycaster.exact.primitives)
 
 
 def test_config_errors_name_the_field():

@@ -15,6 +15,7 @@ from husky_sim.sensors.imu import (
     Imu,
     ImuConfig,
     ImuReading,
+    NormalDraws,
     euler_to_quaternion,
     quaternion_to_euler,
 )
@@ -131,6 +132,39 @@ def test_deterministic_for_a_seed():
     for one, two in zip(first, second, strict=True):
         assert np.array_equal(one.angular_velocity, two.angular_velocity)
         assert np.array_equal(one.orientation, two.orientation)
+
+
+def test_the_noise_streams_of_a_seed_are_those_of_one_draw_per_use():
+    """Values recorded with the per-sample numpy form (before block draws): the same seed gives
+    the same readings, so results published from earlier runs stay reproducible."""
+    model, data = robot()
+    imu = Imu(ImuConfig(), model, np.random.default_rng(9))
+    for _ in range(20):
+        mujoco.mj_step(model, data, nstep=5)
+        data.qvel[5] = 0.5  # turning: the moving attitude figures
+        reading = imu.sample(data)
+    expected_rate = [0.0008328552964742081, 0.0001555814919410412, 0.2000914937117631]
+    expected_acceleration = [0.03117749532481886, -2.054363316368948, 9.583647834167166]
+    expected_orientation = [
+        0.9639775378353642,
+        0.0032340977800538948,
+        -0.001113988412689567,
+        0.26596166300847646,
+    ]
+    assert reading.angular_velocity == pytest.approx(expected_rate, rel=1e-12, abs=1e-15)
+    assert reading.linear_acceleration == pytest.approx(expected_acceleration, rel=1e-12)
+    assert reading.orientation == pytest.approx(expected_orientation, rel=1e-12, abs=1e-15)
+    assert np.diag(reading.orientation_covariance) == pytest.approx(
+        [math.radians(1.0) ** 2, math.radians(1.0) ** 2, math.radians(5 / 3) ** 2]
+    )
+    with pytest.raises(ValueError):  # shared between readings: read-only
+        reading.angular_velocity_covariance[0, 0] = 1.0
+
+
+def test_block_draws_are_the_generator_sequence():
+    draws = NormalDraws(np.random.default_rng(4), block=7)
+    taken = [value for count in (3, 3, 5, 1, 9, 3) for value in draws.take(count)]
+    assert taken == np.random.default_rng(4).standard_normal(24).tolist()
 
 
 def test_missing_sensors_are_reported_by_site():

@@ -15,6 +15,7 @@ from husky_sim.config import from_mapping
 from husky_sim.errors import InputError
 from husky_sim.sensors.lidar import Lidar, LidarConfig, PointCloud, to_world
 from husky_sim.sensors.ray_engines import build_engine
+from husky_sim.sensors.ray_kernels import no_exact_shapes
 from husky_sim.sensors.raycast import Raycaster
 from husky_sim.sim.semantics import CLASS_IDS, GeomSemantics
 
@@ -222,15 +223,15 @@ def test_deterministic_for_a_seed(room):
 
 
 def test_the_cloud_does_not_depend_on_how_many_threads_cast_it(room):
-    """Parts of a sweep run on the raycaster's threads; 1, 2 and 3 threads give the same bytes
-    (firing order kept: t never decreases)."""
+    """Parts of a sweep (4 per thread) run on the raycaster's threads, each taking the next part
+    when free; 1, 2 and 3 threads give the same bytes (firing order kept: t never decreases)."""
     model, data, semantics, _ = room
     clouds = []
     for threads in (1, 2, 3):
         raycaster = Raycaster.from_model(model, data, semantics, threads=threads)
         lidar = Lidar(FAST, model, semantics, np.random.default_rng(5), raycaster)
         # An engine that holds the GIL (the Open3D fallback) casts a sweep in one part.
-        assert len(lidar._parts) == (threads if raycaster.engine.releases_gil else 1)
+        assert len(lidar._parts) == (4 * threads if raycaster.engine.releases_gil else 1)
         clouds.append(lidar.sample(data).points)
     for other in clouds[1:]:
         assert other.tobytes() == clouds[0].tobytes()
@@ -379,7 +380,13 @@ def test_planes_are_hit_exactly_from_the_front_and_within_their_half_sizes():
     geometry = np.empty(len(rays), dtype=np.uint32)
     normals = np.empty((len(rays), 3), dtype=np.float32)
     engine = build_engine([])  # no triangles: the planes alone, on the engine in use
-    engine.cast(rays, planes, np.array([7, 9], np.uint32), t_hit, geometry, normals)
+    engine.cast(
+        rays,
+        no_exact_shapes()._replace(planes=planes, plane_geometry=np.array([7, 9], np.uint32)),
+        t_hit,
+        geometry,
+        normals,
+    )
     np.testing.assert_allclose(t_hit, [2.0, 3.0, 2.0, np.inf, 1.25], rtol=1e-6)
     assert geometry.tolist() == [7, 9, 7, 0xFFFFFFFF, 9]
     np.testing.assert_allclose(normals[0], [0, 0, 1])

@@ -29,6 +29,7 @@ from husky_sim.sensors.ray_engines import (
     build_engine,
     count_crossings,
 )
+from husky_sim.sensors.ray_kernels import no_exact_shapes
 from husky_sim.sensors.raycast import Raycaster, _box, _lathe, _sphere_profile
 from husky_sim.sim.simulation import Simulation, StartPose
 from husky_sim.sim.world import build_world
@@ -146,9 +147,8 @@ def test_planes_alone_are_met_exactly_on_every_engine(engine):
     distance = np.empty(2, np.float32)
     geometry = np.empty(2, np.uint32)
     normal = np.empty((2, 3), np.float32)
-    build_engine([], engine).cast(
-        rays, planes, np.array([5], np.uint32), distance, geometry, normal
-    )
+    shapes = no_exact_shapes()._replace(planes=planes, plane_geometry=np.array([5], np.uint32))
+    build_engine([], engine).cast(rays, shapes, distance, geometry, normal)
     np.testing.assert_allclose(distance, [3.0, np.inf])
     assert geometry.tolist() == [5, int(MISS)]
     np.testing.assert_allclose(normal, [[0, 0, 1], [0, 0, 0]])

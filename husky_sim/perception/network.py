@@ -110,8 +110,14 @@ class NetworkConfig:
 def _linear(
     in_channels: int, out_channels: int, bias: bool, generator: torch.Generator
 ) -> torch.nn.Linear:
-    """nn.Linear without touching the global RNG: truncated normal std 0.02 (ConvNeXt)."""
-    layer = torch.nn.utils.skip_init(torch.nn.Linear, in_channels, out_channels, bias=bias)
+    """nn.Linear without touching the global RNG: truncated normal std 0.02 (ConvNeXt).
+
+    Built on the meta device and given empty storage directly (what torch.nn.utils.skip_init
+    does, without its `to_empty`, whose first call imports sympy through torch.fx: ~0.8 s)."""
+    layer = torch.nn.Linear(in_channels, out_channels, bias=bias, device="meta")
+    layer.weight = torch.nn.Parameter(torch.empty(out_channels, in_channels))
+    if bias:
+        layer.bias = torch.nn.Parameter(torch.empty(out_channels))
     torch.nn.init.trunc_normal_(layer.weight, std=0.02, a=-0.04, b=0.04, generator=generator)
     if bias:
         torch.nn.init.zeros_(layer.bias)

@@ -58,6 +58,11 @@ class StartRule:
     escape_radius: float  # the relaxed clearance applies within this distance ...
     clearance: float | None  # ... when the start is inside the margin (its clearance), else None
 
+    @cached_property
+    def kernel_fields(self) -> tuple:
+        """tuple(start_test(self)), built once per rule (queries pass it on every call)."""
+        return tuple(start_test(self))
+
 
 def check_cloud(points: object, name: str, allow_empty: bool) -> np.ndarray:
     """Validate an (N, 2) or (N, 3) cloud; the float64 array, not copied when it is one."""
@@ -197,8 +202,8 @@ class CloudMap:
         self.codes = codes.reshape(-1)
 
     def _build_grid(self) -> None:
-        """The tuple the compiled queries read (planning/map_kernels.py), obstacle points included
-        cell by cell (sorted by grid cell, with each cell's first index)."""
+        """The MapGrid the compiled queries read (planning/map_kernels.py), obstacle points
+        included cell by cell (sorted by grid cell, with each cell's first index)."""
         rows, columns = self._cells(self.obstacle_points)
         rows = np.clip(rows, 0, self.shape[0] - 1)
         columns = np.clip(columns, 0, self.shape[1] - 1)
@@ -206,25 +211,28 @@ class CloudMap:
         order = np.argsort(cells, kind="stable")
         counts = np.bincount(cells, minlength=self.shape[0] * self.shape[1])
         cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self.grid = (
-            self.codes,
-            int(self.shape[0]),
-            int(self.shape[1]),
-            float(self.origin[0]),
-            float(self.origin[1]),
-            float(self.inverse_resolution),
-            float(self.resolution),
-            float(self.half_diagonal),
-            np.ascontiguousarray(self.obstacle_witness),
-            np.ascontiguousarray(self.obstacle_distance),
-            np.ascontiguousarray(self.support_witness),
-            np.ascontiguousarray(self.support_distance),
-            np.ascontiguousarray(self.cell_support),
-            float(self.obstacle_radius),
-            float(self.support_radius),
-            np.ascontiguousarray(self.obstacle_points[order].reshape(-1, 2), dtype=np.float64),
-            cell_start,
+        self.grid = map_kernels.MapGrid(
+            codes=self.codes,
+            rows=int(self.shape[0]),
+            columns=int(self.shape[1]),
+            origin_x=float(self.origin[0]),
+            origin_y=float(self.origin[1]),
+            inverse_resolution=float(self.inverse_resolution),
+            resolution=float(self.resolution),
+            half_diagonal=float(self.half_diagonal),
+            obstacle_witness=np.ascontiguousarray(self.obstacle_witness),
+            obstacle_distance=np.ascontiguousarray(self.obstacle_distance),
+            support_witness=np.ascontiguousarray(self.support_witness),
+            support_distance=np.ascontiguousarray(self.support_distance),
+            cell_support=np.ascontiguousarray(self.cell_support),
+            obstacle_radius=float(self.obstacle_radius),
+            support_radius=float(self.support_radius),
+            obstacle_points=np.ascontiguousarray(
+                self.obstacle_points[order].reshape(-1, 2), dtype=np.float64
+            ),
+            obstacle_cell_start=cell_start,
         )
+        self.grid_fields = tuple(self.grid)  # as the kernels' entry points take it
 
     @cached_property
     def obstacle_tree(self) -> cKDTree | None:
@@ -255,7 +263,7 @@ class CloudMap:
     def valid(self, points: np.ndarray, rule: StartRule | None = None) -> np.ndarray:
         """Validity (support and clearance) of each point (K, 2)."""
         points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=np.float64))[:, :2])
-        return map_kernels.points_valid(points, self.grid, rule_tuple(rule))
+        return map_kernels.points_valid(points, self.grid_fields, start_fields(rule))
 
     # ---- segments -------------------------------------------------------------------------
 
@@ -274,8 +282,8 @@ class CloudMap:
                 float(end[0]),
                 float(end[1]),
                 self.edge_resolution,
-                self.grid,
-                rule_tuple(rule),
+                self.grid_fields,
+                start_fields(rule),
             )
         )
 
@@ -286,19 +294,28 @@ class CloudMap:
         starts = np.ascontiguousarray(np.atleast_2d(np.asarray(starts, dtype=np.float64)))
         ends = np.ascontiguousarray(np.atleast_2d(np.asarray(ends, dtype=np.float64)))
         return map_kernels.segments_valid(
-            starts, ends, self.edge_resolution, self.grid, rule_tuple(rule)
+            starts, ends, self.edge_resolution, self.grid_fields, start_fields(rule)
         )
 
 
-def rule_tuple(rule: StartRule | None) -> tuple[bool, float, float, float, float, float]:
-    """A start rule as the compiled queries read it (planning/map_kernels.py)."""
+def start_test(rule: StartRule | None) -> map_kernels.StartTest:
+    """A start rule as the compiled queries read it (planning/map_kernels.py); inactive for
+    None."""
     if rule is None:
-        return (False, 0.0, 0.0, 0.0, 0.0, -1.0)
-    return (
-        True,
-        float(rule.center[0]),
-        float(rule.center[1]),
-        float(rule.support_radius) ** 2,
-        float(rule.escape_radius) ** 2,
-        -1.0 if rule.clearance is None else float(rule.clearance),
+        return map_kernels.StartTest(False, 0.0, 0.0, 0.0, 0.0, -1.0)
+    return map_kernels.StartTest(
+        active=True,
+        center_x=float(rule.center[0]),
+        center_y=float(rule.center[1]),
+        waive_squared=float(rule.support_radius) ** 2,
+        escape_squared=float(rule.escape_radius) ** 2,
+        escape_clearance=-1.0 if rule.clearance is None else float(rule.clearance),
     )
+
+
+_NO_START_FIELDS = tuple(start_test(None))
+
+
+def start_fields(rule: StartRule | None) -> tuple:
+    """start_fields(rule), as the kernels' entry points take it (kept on the rule)."""
+    return _NO_START_FIELDS if rule is None else rule.kernel_fields

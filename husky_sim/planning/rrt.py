@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from husky_sim.planning import map_kernels
-from husky_sim.planning.cloud_map import CloudMap, StartRule, as_point, rule_tuple
+from husky_sim.planning.cloud_map import CloudMap, StartRule, as_point, start_fields
 from husky_sim.planning.planner_config import RrtConfig  # re-exported
 
 
@@ -260,8 +260,8 @@ def _grow(
         config.goal_tolerance,
         config.max_nodes,
         cloud_map.edge_resolution,
-        cloud_map.grid,
-        rule_tuple(rule),
+        cloud_map.grid_fields,
+        start_fields(rule),
     )
     tree.size = size
     tree.x_list, tree.y_list = tree.xs[:size].tolist(), tree.ys[:size].tolist()

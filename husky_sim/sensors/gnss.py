@@ -12,10 +12,14 @@ a fixed fan of rays from the antenna (above the elevation mask) that hit a world
 `max_blocked_share` RTK fixed drops to float and a multipath bias grows with the blocked share;
 above `no_fix_blocked_share` there is no fix. RTK fixed returns only after the sky (and the
 signal) has been clear for `reacquire_s`.
+
+The sky rays are cast only against the shapes that one of them can reach within
+`sky_ray_length_m` (`SkyScene`): the same first hits within that length, so the same shares.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -25,6 +29,7 @@ import numpy as np
 
 from husky_sim.errors import InputError
 from husky_sim.geo import LocalFrame
+from husky_sim.sensors import primitives
 from husky_sim.sensors.gnss_config import GnssConfig  # re-exported
 from husky_sim.sensors.raycast import Raycaster
 from husky_sim.sim.semantics import GeomSemantics
@@ -80,6 +85,7 @@ class Gnss:
         self.frame = frame
         self.rng = rng
         self.raycaster = raycaster
+        self._sky: SkyScene | None = None
         self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, config.site)
         if self.site_id < 0:
             raise InputError(f"gnss.site: no site named {config.site!r} in the model")
@@ -88,6 +94,8 @@ class Gnss:
         self.sky_directions = _sky_directions(
             config.elevation_mask, config.sky_elevations, config.sky_azimuths
         )
+        if raycaster is not None:
+            self._sky = SkyScene(raycaster, config.elevation_mask, config.sky_ray_length_m)
         self._base = np.asarray(config.base_position_m, dtype=np.float64)
         self._correlated = np.zeros(3)  # unit-variance Gauss-Markov states, ENU
         self._multipath = np.zeros(3)
@@ -133,10 +141,10 @@ class Gnss:
 
     def sky_blocked_share(self, antenna: np.ndarray) -> float:
         """Share (0..1) of the sky rays from `antenna` (world, m) that hit a non-robot geom."""
-        if self.raycaster is None:
+        if self._sky is None:
             return 0.0
         origins = np.broadcast_to(antenna, self.sky_directions.shape)
-        hits = self.raycaster.cast(origins, self.sky_directions)
+        hits = self._sky.around(antenna).cast(origins, self.sky_directions)
         blocked = (hits.distance <= self.config.sky_ray_length_m) & ~self._robot_geom[hits.geom_id]
         return float(np.mean(blocked))
 
@@ -193,6 +201,58 @@ class Gnss:
         }[status]
         per_axis = horizontal / math.sqrt(2.0)
         return np.array([per_axis, per_axis, horizontal * config.vertical_factor])
+
+
+class SkyScene:
+    """The part of a raycaster's scene that sky rays from near one antenna position can reach.
+
+    A sky ray leaves the antenna at an elevation of at least `elevation_mask` and counts up to
+    `length_m`; a closed-form primitive (husky_sim.sensors.primitives) whose bounding sphere
+    lies below that cone or beyond that length cannot be its first hit within the length, so
+    leaving it out changes no hit that counts (planes and triangles stay). The kept primitives
+    hold for every antenna within `reach_m` of where they were chosen (the spheres are grown by
+    it), so they are chosen again only after the antenna has moved that far.
+    """
+
+    def __init__(
+        self, raycaster: Raycaster, elevation_mask: float, length_m: float, reach_m: float = 0.5
+    ) -> None:
+        self.raycaster = raycaster
+        self.reach_m = reach_m
+        exact = getattr(raycaster, "exact", None)
+        self._exact = exact if exact is not None and len(exact.primitives) else None
+        if self._exact is not None:
+            rows = self._exact.primitives
+            self._centres = rows[:, primitives.CENTRE : primitives.CENTRE + 3]
+            # Margins (1 mm, and a relative one for float32 rays and distances) keep every
+            # primitive a ray could reach within the length after rounding.
+            self._radii = rows[:, primitives.BOUND] + reach_m + 1e-3
+            self._slope = math.tan(elevation_mask)
+            self._length = length_m * (1.0 + 1e-6) + 1e-3
+        self._chosen_at: np.ndarray | None = None
+        self._scene = raycaster
+
+    def around(self, antenna: np.ndarray) -> Raycaster:
+        """A raycaster that gives the first hits within the length of sky rays from `antenna`
+        (world, m): the full one, or a shallow copy of it holding only the reachable
+        primitives."""
+        if self._exact is None:
+            return self.raycaster
+        if self._chosen_at is None or math.dist(antenna, self._chosen_at) > self.reach_m:
+            self._chosen_at = np.array(antenna, dtype=np.float64)
+            offset = self._centres - self._chosen_at
+            horizontal = np.hypot(offset[:, 0], offset[:, 1])
+            radii = self._radii
+            above = offset[:, 2] + radii >= self._slope * np.maximum(horizontal - radii, 0.0)
+            near = np.sqrt(horizontal**2 + offset[:, 2] ** 2) - radii <= self._length
+            keep = np.flatnonzero(above & near)
+            exact = self._exact
+            self._scene = copy.copy(self.raycaster)
+            self._scene.exact = exact._replace(
+                primitives=np.ascontiguousarray(exact.primitives[keep]),
+                primitive_geometry=np.ascontiguousarray(exact.primitive_geometry[keep]),
+            )
+        return self._scene
 
 
 def _sky_directions(mask: float, elevations: int, azimuths: int) -> np.ndarray:

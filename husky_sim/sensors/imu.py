@@ -55,7 +55,8 @@ class ImuReading:
 
     orientation: (w, x, y, z), world-from-site; orientation_covariance over roll, pitch, yaw
     (rad^2). angular_velocity: rad/s, site frame. linear_acceleration: m/s^2, site frame,
-    including the reaction to gravity (+9.81 up at rest).
+    including the reaction to gravity (+9.81 up at rest). The covariance arrays are shared
+    between readings and read-only.
     """
 
     stamp: float
@@ -73,7 +74,13 @@ class ImuReading:
 
 
 class Imu:
-    """UM7 at the `imu` site; `sample(data)` returns the reading at data.time."""
+    """UM7 at the `imu` site; `sample(data)` returns the reading at data.time.
+
+    The Imu owns its generator: it draws its standard normals ahead in blocks (`NormalDraws`),
+    the same values in the same order as one draw per use, so the generator's state runs ahead
+    of the samples taken. Per sample the arithmetic is on Python floats (three-vectors cost more
+    as numpy arrays than as scalars), in the same IEEE operations and order as the vector form.
+    """
 
     def __init__(self, config: ImuConfig, model: mujoco.MjModel, rng: np.random.Generator) -> None:
         self.config = config
@@ -87,48 +94,92 @@ class Imu:
         milli_g = 1e-3 * STANDARD_GRAVITY
         self._accel_noise = config.accel_noise_mg * milli_g
         self._accel_walk = config.accel_bias_walk_mg * milli_g
-        self.gyro_bias = config.gyro_bias * rng.standard_normal(3)  # rad/s
-        self.accel_bias = config.accel_bias_mg * milli_g * rng.standard_normal(3)  # m/s^2
+        self._gyro_bias = (config.gyro_bias * rng.standard_normal(3)).tolist()  # rad/s
+        self._accel_bias = (config.accel_bias_mg * milli_g * rng.standard_normal(3)).tolist()
         self.yaw_drift_rate = (
             math.radians(config.yaw_drift_deg_per_min) / 60.0 * float(rng.standard_normal())
         )  # rad/s
-        self._attitude_state = rng.standard_normal(3)  # unit-variance Gauss-Markov
+        self._attitude_state = rng.standard_normal(3).tolist()  # unit-variance Gauss-Markov
+        self._draws = NormalDraws(rng)
         self._start_time: float | None = None
         self._last_time: float | None = None
+        # The orientation covariance is one of two (static, moving), the rate and acceleration
+        # covariances are fixed: arrays shared by all readings, read-only.
+        self._attitude_sigma = {
+            moving: (
+                config.roll_pitch_error_moving if moving else config.roll_pitch_error_static,
+                config.roll_pitch_error_moving if moving else config.roll_pitch_error_static,
+                config.yaw_error_moving if moving else config.yaw_error_static,
+            )
+            for moving in (False, True)
+        }
+        self._orientation_covariance = {
+            moving: _read_only(np.diag(np.array(sigma) ** 2))
+            for moving, sigma in self._attitude_sigma.items()
+        }
+        self._rate_covariance = _read_only(np.eye(3) * config.gyro_noise**2)
+        self._acceleration_covariance = _read_only(np.eye(3) * self._accel_noise**2)
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """The gyro bias now (rad/s, site frame), a copy."""
+        return np.array(self._gyro_bias)
+
+    @property
+    def accel_bias(self) -> np.ndarray:
+        """The accelerometer bias now (m/s^2, site frame), a copy."""
+        return np.array(self._accel_bias)
 
     def sample(self, data: mujoco.MjData) -> ImuReading:
         """Noisy reading from the MuJoCo sensors in data.sensordata (computed by mj_step)."""
         config = self.config
         time = float(data.time)
         elapsed = self._advance(time)
-        rate = data.sensordata[self._gyro].copy()
-        acceleration = data.sensordata[self._accel].copy()
-        orientation = data.sensordata[self._quat].copy()
+        sensordata = data.sensordata
+        gx, gy, gz = sensordata[self._gyro].tolist()
+        ax, ay, az = sensordata[self._accel].tolist()
+        w, x, y, z = sensordata[self._quat].tolist()
         moving = (
-            np.linalg.norm(rate) > config.moving_rate
-            or abs(np.linalg.norm(acceleration) - STANDARD_GRAVITY) > config.moving_acceleration
+            math.sqrt(gx * gx + gy * gy + gz * gz) > config.moving_rate
+            or abs(math.sqrt(ax * ax + ay * ay + az * az) - STANDARD_GRAVITY)
+            > config.moving_acceleration
         )
+        draws = self._draws
+        gyro_bias, accel_bias = self._gyro_bias, self._accel_bias
         if elapsed > 0.0:
             root = math.sqrt(elapsed)
-            self.gyro_bias += config.gyro_bias_walk * root * self.rng.standard_normal(3)
-            self.accel_bias += self._accel_walk * root * self.rng.standard_normal(3)
-        gyro_noise = config.gyro_noise * self.rng.standard_normal(3)
-        accel_noise = self._accel_noise * self.rng.standard_normal(3)
-        roll_pitch = config.roll_pitch_error_moving if moving else config.roll_pitch_error_static
-        yaw = config.yaw_error_moving if moving else config.yaw_error_static
-        attitude_sigma = np.array([roll_pitch, roll_pitch, yaw])
-        euler = quaternion_to_euler(orientation) + attitude_sigma * self._attitude_state
-        euler[2] += self.yaw_drift_rate * (time - self._start_time)
-        gyro_variance = config.gyro_noise**2
-        accel_variance = self._accel_noise**2
+            gyro_step, accel_step = config.gyro_bias_walk * root, self._accel_walk * root
+            for axis, draw in enumerate(draws.take(3)):
+                gyro_bias[axis] += gyro_step * draw
+            for axis, draw in enumerate(draws.take(3)):
+                accel_bias[axis] += accel_step * draw
+        gyro_noise, accel_noise = config.gyro_noise, self._accel_noise
+        nx, ny, nz = draws.take(3)
+        rate = (
+            gx + gyro_bias[0] + gyro_noise * nx,
+            gy + gyro_bias[1] + gyro_noise * ny,
+            gz + gyro_bias[2] + gyro_noise * nz,
+        )
+        nx, ny, nz = draws.take(3)
+        acceleration = (
+            ax + accel_bias[0] + accel_noise * nx,
+            ay + accel_bias[1] + accel_noise * ny,
+            az + accel_bias[2] + accel_noise * nz,
+        )
+        sigma = self._attitude_sigma[moving]
+        state = self._attitude_state
+        roll, pitch, yaw = _euler(w, x, y, z)
+        yaw = yaw + sigma[2] * state[2]
+        yaw += self.yaw_drift_rate * (time - self._start_time)
+        orientation = _quaternion(roll + sigma[0] * state[0], pitch + sigma[1] * state[1], yaw)
         return ImuReading(
             stamp=time,
-            orientation=euler_to_quaternion(euler),
-            orientation_covariance=np.diag(attitude_sigma**2),
-            angular_velocity=rate + self.gyro_bias + gyro_noise,
-            angular_velocity_covariance=np.eye(3) * gyro_variance,
-            linear_acceleration=acceleration + self.accel_bias + accel_noise,
-            linear_acceleration_covariance=np.eye(3) * accel_variance,
+            orientation=np.array(orientation),
+            orientation_covariance=self._orientation_covariance[moving],
+            angular_velocity=np.array(rate),
+            angular_velocity_covariance=self._rate_covariance,
+            linear_acceleration=np.array(acceleration),
+            linear_acceleration_covariance=self._acceleration_covariance,
         )
 
     def _advance(self, time: float) -> float:
@@ -139,11 +190,42 @@ class Imu:
             return 0.0
         elapsed = time - self._last_time
         decay = math.exp(-elapsed / self.config.attitude_error_time_s)
-        self._attitude_state = decay * self._attitude_state + math.sqrt(
-            1.0 - decay * decay
-        ) * self.rng.standard_normal(3)
+        spread = math.sqrt(1.0 - decay * decay)
+        self._attitude_state = [
+            decay * state + spread * draw
+            for state, draw in zip(self._attitude_state, self._draws.take(3), strict=True)
+        ]
         self._last_time = time
         return elapsed
+
+
+class NormalDraws:
+    """Standard normal draws of `rng`, taken a few at a time but drawn `block` at a time.
+
+    numpy's Generator fills an array in the order of successive calls, so `take(n)` returns the
+    values that `rng.standard_normal(n)` would have at this point of the stream.
+    """
+
+    def __init__(self, rng: np.random.Generator, block: int = 1500) -> None:
+        self.rng = rng
+        self.block = block
+        self._values: list[float] = []
+        self._next = 0
+
+    def take(self, count: int) -> list[float]:
+        """The next `count` draws, as Python floats."""
+        start, stop = self._next, self._next + count
+        if stop > len(self._values):
+            fresh = self.rng.standard_normal(max(self.block, count)).tolist()
+            self._values = self._values[start:] + fresh
+            start, stop = 0, count
+        self._next = stop
+        return self._values[start:stop]
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 def _sensor_slice(model: mujoco.MjModel, kind: mujoco.mjtSensor, site: int, name: str) -> slice:
@@ -162,24 +244,32 @@ def _sensor_slice(model: mujoco.MjModel, kind: mujoco.mjtSensor, site: int, name
 
 def quaternion_to_euler(quaternion: np.ndarray) -> np.ndarray:
     """(roll, pitch, yaw) rad, Z-Y-X convention, of a (w, x, y, z) unit quaternion."""
-    w, x, y, z = quaternion
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    w, x, y, z = (float(value) for value in quaternion)
+    return np.array(_euler(w, x, y, z))
 
 
 def euler_to_quaternion(euler: np.ndarray) -> np.ndarray:
     """(w, x, y, z) unit quaternion of Z-Y-X Euler angles (roll, pitch, yaw), rad."""
-    half_roll, half_pitch, half_yaw = 0.5 * np.asarray(euler, dtype=np.float64)
-    cr, sr = math.cos(half_roll), math.sin(half_roll)
-    cp, sp = math.cos(half_pitch), math.sin(half_pitch)
-    cy, sy = math.cos(half_yaw), math.sin(half_yaw)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
+    roll, pitch, yaw = (float(value) for value in np.asarray(euler, dtype=np.float64))
+    return np.array(_quaternion(roll, pitch, yaw))
+
+
+def _euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """quaternion_to_euler on scalars."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def _quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """euler_to_quaternion on scalars."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
     )

@@ -19,15 +19,20 @@ raycaster's own ray engine; the geom that encloses the sensor (its own housing, 
 parity of surface crossings along the sensor axes) is left out.
 
 Backends (`LidarConfig.backend`, husky_sim.sensors.lidar_config): `scene` casts on the
-raycaster's ray engine (the direct Embree binding: ray_kernels.trace_sweep, one part per core; the
-Open3D fallback: fill, cast, measure in one part), `mujoco` through mj_multiRay (the reference).
+raycaster's exact shapes (planes, primitives: each column's fan meets only the primitives near
+it, ray_kernels.nearest_exact_fans) and its ray engine's triangles (the direct Embree binding:
+ray_kernels.trace_sweep, one part per core; the Open3D fallback: fill, exact shapes, Open3D,
+measure in one part), `mujoco` through mj_multiRay (the reference).
+
+The kernels' fixed inputs (ray_kernels.Beams, RangeModel, RayBuffers, PointModel) are built in
+one place, `Lidar._kernel_inputs`.
 """
 
 from __future__ import annotations
 
 import ctypes
+import itertools
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -36,27 +41,15 @@ from scipy import ndimage, special
 from husky_sim.errors import InputError
 from husky_sim.sensors import ray_kernels
 from husky_sim.sensors.lidar_config import LidarConfig
+from husky_sim.sensors.point_cloud import POINT_DTYPE, PointCloud  # re-exported
 from husky_sim.sensors.ray_engines import RayEngine, count_crossings, same_engine
 from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
 
 __all__ = ["POINT_DTYPE", "Lidar", "LidarConfig", "PointCloud", "to_world"]
 
-POINT_DTYPE = np.dtype(
-    [
-        ("x", np.float32),  # m, sensor frame at the point's firing time
-        ("y", np.float32),
-        ("z", np.float32),
-        ("range", np.float32),  # m, measured (noisy, quantised)
-        ("ring", np.uint16),  # beam index, 0 = highest
-        ("column", np.uint16),  # firing column, 0 .. columns - 1
-        ("t", np.float32),  # s from the start of the sweep
-        ("intensity", np.float32),  # 0..1, reflectivity of the class times cos(incidence)
-        ("label", np.int16),  # semantic class id of the geom hit (semantics.CLASS_NAMES)
-        ("traversable", np.bool_),  # ground truth: traversable geom and slope below the limit
-        ("geom", np.int32),  # MuJoCo geom id hit
-    ]
-)
+# Parts of a sweep per raycaster thread (Lidar.__init__).
+_PARTS_PER_THREAD = 4
 
 # Near-infrared reflectivity per class (0..1), a rough stand-in for the OS1 reflectivity channel.
 _REFLECTIVITY: dict[str, float] = {
@@ -72,37 +65,6 @@ _REFLECTIVITY: dict[str, float] = {
     "box": 0.5,
     "robot": 0.5,
 }
-
-
-@dataclass(frozen=True)
-class PointCloud:
-    """One sweep (like sensor_msgs/PointCloud2 from the Ouster driver), valid returns only.
-
-    points: structured array of POINT_DTYPE, in firing order (column by column, each column
-    ring 0 first). sensor_position (3,) m and sensor_rotation (3, 3)
-    (world-from-sensor) are the pose of the `lidar` site at `stamp` (s, end of the sweep).
-    """
-
-    stamp: float
-    points: np.ndarray
-    sensor_position: np.ndarray
-    sensor_rotation: np.ndarray
-    beams: int
-    columns: int
-    sweep_period_s: float
-    frame_id: str = "lidar"
-
-    def xyz(self) -> np.ndarray:
-        """Point coordinates (N, 3) float64, sensor frame."""
-        return np.stack((self.points["x"], self.points["y"], self.points["z"]), axis=1).astype(
-            np.float64
-        )
-
-    def sensor_quaternion(self) -> np.ndarray:
-        """Sensor orientation at `stamp` as a (w, x, y, z) unit quaternion, world frame."""
-        quaternion = np.zeros(4)
-        mujoco.mju_mat2Quat(quaternion, np.ascontiguousarray(self.sensor_rotation).ravel())
-        return quaternion
 
 
 def to_world(cloud: PointCloud) -> np.ndarray:
@@ -122,8 +84,9 @@ class Lidar:
     rays the robot's own body blocks (`self_occluded`, fixed by the mount) are never cast.
     Range noise is drawn for every ray id, hit or not, so both backends put the same noise on
     the same ray. The sweep is cast in one part per raycaster thread (ray_kernels.trace_sweep:
-    fill, Embree, range; then ray_kernels.write_points), each part's points written where its
-    rays start and closed up afterwards: the cloud is the same bytes for any thread count.
+    fill, exact shapes, Embree, range; then ray_kernels.write_points), each part's points
+    written where its rays start and closed up afterwards: the cloud is the same bytes for any
+    thread count.
     """
 
     def __init__(
@@ -181,49 +144,60 @@ class Lidar:
         ray = np.flatnonzero(~self.self_occluded)
         ray = ray[np.lexsort((ray // columns, ray % columns))]
         self._cast = ray
-        self._rays = np.empty((len(ray), 6), dtype=np.float32)
-        # Per cast ray, rewritten every sweep: hit distance (m), geometry id, unit normal, and
-        # measured range (NaN: no return).
-        self._distance = np.empty(len(ray), dtype=np.float32)
-        self._geometry = np.empty(len(ray), dtype=np.uint32)
-        self._normal = np.empty((len(ray), 3), dtype=np.float32)
-        self._measured = np.empty(len(ray), dtype=np.float32)
-        # One part of a sweep per raycaster thread, contiguous runs of whole packets (measured,
-        # obstacle course, 2 threads: 14.9 ms a sweep; 2 parts per thread 15.5, 4 per thread
-        # 16.1; the two halves cost the same within 2 %).
+        # Parts of a sweep, contiguous runs of whole packets, _PARTS_PER_THREAD per raycaster
+        # thread, taken in turn by whichever thread is free (sample): a thread another process
+        # slows down takes fewer (with one fixed part per thread the sweep waited for it).
         # An engine that holds the GIL (Open3D) casts the sweep in one part, on its own threads.
         packets = -(-len(ray) // 8)
-        parts = raycaster.threads if raycaster.engine.releases_gil else 1
+        parts = raycaster.threads * _PARTS_PER_THREAD if raycaster.engine.releases_gil else 1
         bounds = np.linspace(0, packets, parts + 1)
         bounds = np.unique(np.minimum(8 * np.round(bounds).astype(np.int64), len(ray)))
         self._parts = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-        fields = {  # per cast ray, fixed by the beam layout
-            "ring": (ray // columns).astype(np.uint16),
-            "column": (ray % columns).astype(np.uint16),
-            "t": self.column_offsets_s[ray % columns],
-            "local": np.ascontiguousarray(self.local_directions[:, ray]),
-        }
-        # The fixed arguments of the kernels: fill_rays' beam layout, measure_ranges' range
-        # model, write_points' per-ray fields, labels and slope tables.
-        self._beams = (fields["ring"], fields["column"], self._cos_altitude, self._sin_altitude)
-        self._range_model = (
-            self._noise_table,
-            np.float32(config.range_resolution_m),
-            np.float32(config.min_range_m),
-            np.float32(config.max_range_m),
+        self._beams, self._range_model, self._buffers, self._point_model = self._kernel_inputs()
+
+    def _kernel_inputs(
+        self,
+    ) -> tuple[
+        ray_kernels.Beams, ray_kernels.RangeModel, ray_kernels.RayBuffers, ray_kernels.PointModel
+    ]:
+        """The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
+        range model, the per cast ray buffers, and write_points' per-ray fields, labels and
+        slope table."""
+        config, ray, columns = self.config, self._cast, self.config.columns
+        beams = ray_kernels.Beams(
+            ring=(ray // columns).astype(np.uint16),
+            column=(ray % columns).astype(np.uint16),
+            ray_id=ray,
+            cos_altitude=self._cos_altitude,
+            sin_altitude=self._sin_altitude,
         )
-        self._point_model = (
-            fields["local"],
-            fields["ring"],
-            fields["column"],
-            fields["t"],
-            self._class_of_geometry,
-            self._traversable_of_geometry,
-            raycaster.geom_of_geometry,
-            self.reflectivity,
-            self._min_slope_cosine,
-            *self._terrain,
+        range_model = ray_kernels.RangeModel(
+            noise=self._noise_table,
+            resolution=np.float32(config.range_resolution_m),
+            min_range=np.float32(config.min_range_m),
+            max_range=np.float32(config.max_range_m),
         )
+        buffers = ray_kernels.RayBuffers(
+            rays=np.empty((len(ray), 6), dtype=np.float32),
+            distance=np.empty(len(ray), dtype=np.float32),
+            geometry=np.empty(len(ray), dtype=np.uint32),
+            normal=np.empty((len(ray), 3), dtype=np.float32),
+            measured=np.empty(len(ray), dtype=np.float32),
+        )
+        terrain_geometry, terrain_flat, terrain_grid = self._terrain
+        point_model = ray_kernels.PointModel(
+            local=np.ascontiguousarray(self.local_directions[:, ray]),
+            offset=self.column_offsets_s[ray % columns],
+            class_of=self._class_of_geometry,
+            traversable_of=self._traversable_of_geometry,
+            geom_of=self.raycaster.geom_of_geometry,
+            reflectivity=self.reflectivity,
+            min_slope_cosine=self._min_slope_cosine,
+            terrain_geometry=terrain_geometry,
+            terrain_flat=terrain_flat,
+            terrain_grid=terrain_grid,
+        )
+        return beams, range_model, buffers, point_model
 
     def sample(self, data: mujoco.MjData) -> PointCloud:
         """Cast one sweep at data.time (kinematics of `data` must be current). Not reentrant:
@@ -240,7 +214,16 @@ class Lidar:
             counts = [self._cast_exact(data, sweep, draws, rows)]
         else:
             parts = self._parts
-            counts = self.raycaster.map(lambda part: self._trace(part, sweep, draws, rows), parts)
+            counts = [0] * len(parts)
+            turns = itertools.count()  # next() is atomic under the GIL
+
+            def work(_: int) -> None:
+                for index in iter(lambda: next(turns), None):
+                    if index >= len(parts):
+                        return
+                    counts[index] = self._trace(parts[index], sweep, draws, rows)
+
+            self.raycaster.map(work, range(self.raycaster.threads))
         total = _close_up(rows, parts, counts)
         return PointCloud(
             stamp=float(data.time),
@@ -251,6 +234,16 @@ class Lidar:
             columns=config.columns,
             sweep_period_s=self.period_s,
         )
+
+    def sweep_rays(self, data: mujoco.MjData) -> np.ndarray:
+        """The rays `sample(data)` casts: float32 (K, 6) world-frame origin and unit direction
+        of each cast ray, in cast order (a copy; draws no noise)."""
+        position = data.site_xpos[self.site_id].copy()
+        rotation = data.site_xmat[self.site_id].reshape(3, 3).copy()
+        rays = np.empty((len(self._cast), 6), dtype=np.float32)
+        sweep = self._sweep_axes(data, position, rotation)
+        ray_kernels.fill_rays(rays, 0, len(rays), sweep, self._beams)
+        return rays
 
     def skip(self, data: mujoco.MjData) -> None:
         """A sweep not cast (Simulation.set_demand): draw its noise, as sample would."""
@@ -266,7 +259,7 @@ class Lidar:
 
     def _sweep_axes(
         self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> ray_kernels.SweepPose:
         """Per column (or one for a still sensor): origins, horizontal axes, up axes, float32."""
         twist = self._velocity
         twist[:] = 0.0
@@ -276,15 +269,17 @@ class Lidar:
             )
         if np.any(twist):
             # Constant twist over the sweep: column j fired T - t_j seconds before `stamp`.
-            return ray_kernels.sweep_axes(
-                position, rotation, twist[:3], twist[3:], self._elapsed, self._column_axes
+            return ray_kernels.SweepPose(
+                *ray_kernels.sweep_axes(
+                    position, rotation, twist[:3], twist[3:], self._elapsed, self._column_axes
+                )
             )
         # World direction of ring b, column j: cos(alt_b) h_j + sin(alt_b) u, h_j being the
         # column's horizontal axis and u the sensor's up axis.
         horizontal = (
             rotation[:, 0] * self._column_axes[:, :1] + rotation[:, 1] * self._column_axes[:, 1:]
         )
-        return (
+        return ray_kernels.SweepPose(
             position[None].astype(np.float32),
             horizontal.astype(np.float32),
             rotation[None, :, 2].astype(np.float32),
@@ -293,72 +288,85 @@ class Lidar:
     def _trace(
         self,
         part: tuple[int, int],
-        sweep: tuple[np.ndarray, np.ndarray, np.ndarray],
+        sweep: ray_kernels.SweepPose,
         draws: np.ndarray,
         rows: np.ndarray,
     ) -> int:
         """Fill, cast and measure the cast rays part[0] .. part[1] - 1, and write their points
-        from rows[part[0]] on; the count of points."""
+        from rows[part[0]] on, block by block (ray_kernels.trace_sweep); the count of points."""
         engine = self.raycaster.engine
         if not engine.fused:
             return self._trace_unfused(part, sweep, draws, rows)
-        measured = ray_kernels.trace_sweep(
-            engine.intersect8,
-            engine.handle,
-            *part,
-            self._rays,
-            *sweep,
-            *self._beams,
-            *self.raycaster.planes,
+        first, last = part
+        measured, written = ray_kernels.trace_sweep(
+            engine.triangles,
+            self.raycaster.exact,
+            first,
+            last,
+            sweep,
+            self._beams,
             draws,
-            self._cast,
-            *self._range_model,
-            self._distance,
-            self._geometry,
-            self._normal,
-            self._measured,
+            self._range_model,
+            self._buffers,
+            self._point_model,
+            rows[first:last],
         )
-        return self._write(part, rows, measured)
+        if written != measured:
+            raise RuntimeError(f"LiDAR: {written} points written, {measured} measured")
+        return written
 
     def _trace_unfused(
         self,
         part: tuple[int, int],
-        sweep: tuple[np.ndarray, np.ndarray, np.ndarray],
+        sweep: ray_kernels.SweepPose,
         draws: np.ndarray,
         rows: np.ndarray,
     ) -> int:
-        """_trace on an engine without compiled sweep kernels: fill, cast (Raycaster.cast_raw)
-        and measure the rays of the part, then write their points."""
+        """_trace on an engine without compiled sweep kernels: fill, the exact shapes
+        (ray_kernels.nearest_exact_fans), the engine's triangles within those hits, and measure
+        the rays of the part, then write their points."""
         first, last = part
-        ray_kernels.fill_rays(self._rays, first, last, *sweep, *self._beams)
-        self.raycaster.cast_raw(
-            self._rays[first:last],
-            self._distance[first:last],
-            self._geometry[first:last],
-            self._normal[first:last],
+        buffers = self._buffers
+        ray_kernels.fill_rays(buffers.rays, first, last, sweep, self._beams)
+        ray_kernels.nearest_exact_fans(
+            self.raycaster.exact,
+            buffers.rays,
+            first,
+            last,
+            sweep,
+            self._beams,
+            buffers.distance,
+            buffers.geometry,
+            buffers.normal,
+        )
+        self.raycaster.engine.cast_triangles(
+            buffers.rays[first:last],
+            buffers.distance[first:last],
+            buffers.geometry[first:last],
+            buffers.normal[first:last],
         )
         measured = ray_kernels.measure_ranges(
-            self._distance, first, last, draws, self._cast, *self._range_model, self._measured
+            buffers, first, last, draws, self._beams.ray_id, self._range_model
         )
         return self._write(part, rows, measured)
 
     def _cast_exact(
         self,
         data: mujoco.MjData,
-        sweep: tuple[np.ndarray, np.ndarray, np.ndarray],
+        sweep: ray_kernels.SweepPose,
         draws: np.ndarray,
         rows: np.ndarray,
     ) -> int:
         """The sweep through mj_multiRay (one call per column's origin), its points written
         into rows; the count of points."""
-        count = len(self._cast)
-        ray_kernels.fill_rays(self._rays, 0, count, *sweep, *self._beams)
-        hits = self.raycaster.cast_exact(data, self._rays[:, :3], self._rays[:, 3:])
-        self._distance[:] = hits.distance
-        self._geometry[:] = self.raycaster.geometry_of_geom[hits.geom_id]
-        self._normal[:] = hits.normal
+        count, buffers = len(self._cast), self._buffers
+        ray_kernels.fill_rays(buffers.rays, 0, count, sweep, self._beams)
+        hits = self.raycaster.cast_exact(data, buffers.rays[:, :3], buffers.rays[:, 3:])
+        buffers.distance[:] = hits.distance
+        buffers.geometry[:] = self.raycaster.geometry_of_geom[hits.geom_id]
+        buffers.normal[:] = hits.normal
         measured = ray_kernels.measure_ranges(
-            self._distance, 0, count, draws, self._cast, *self._range_model, self._measured
+            buffers, 0, count, draws, self._beams.ray_id, self._range_model
         )
         return self._write((0, count), rows, measured)
 
@@ -367,15 +375,7 @@ class Lidar:
         rows[part[0]] on; their count (`measured`, checked)."""
         first, last = part
         written = ray_kernels.write_points(
-            rows[first:last],
-            first,
-            last,
-            self._measured,
-            self._distance,
-            self._geometry,
-            self._normal,
-            self._rays,
-            *self._point_model,
+            rows[first:last], first, last, self._buffers, self._beams, self._point_model
         )
         if written != measured:
             raise RuntimeError(f"LiDAR: {written} points written, {measured} measured")
@@ -470,6 +470,6 @@ def _self_occluded_rays(
     distance = np.empty(len(rays), dtype=np.float32)
     geometry = np.empty(len(rays), dtype=np.uint32)
     normal = np.empty((len(rays), 3), dtype=np.float32)
-    no_planes = (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
-    same_engine(engine, meshes).cast(rays, *no_planes, distance, geometry, normal)
+    no_shapes = ray_kernels.no_exact_shapes()
+    same_engine(engine, meshes).cast(rays, no_shapes, distance, geometry, normal)
     return np.isfinite(distance)

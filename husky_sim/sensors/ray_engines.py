@@ -10,8 +10,8 @@ given, planes after them, unit normal):
 - `open3d` (Open3dEngine): Open3D's `RaycastingScene` over the same triangles, the fallback
   where the direct binding cannot load (another OS or architecture, a missing or different
   libembree4). Open3D is imported only when this engine is built. It holds the GIL for a cast
-  but spreads each cast over the cores itself. Planes are met exactly by the same kernel
-  (ray_kernels.nearest_planes) after Open3D's cast (ray_kernels.merge_planes).
+  but spreads each cast over the cores itself. Planes and primitives are met exactly by the
+  same kernels (ray_kernels.nearest_exact), Open3D's triangles after (ray_kernels.keep_nearer).
 
 Both run Embree in robust mode over the same float32 triangles: distances agree within float32
 rounding (~1e-6 m), geometry ids everywhere but at grazing hits (a ray through a shared edge or
@@ -53,20 +53,27 @@ class RayEngine(Protocol):
 
     name: str  # "embree" or "open3d"
     releases_gil: bool  # casts on several threads at once run in parallel
-    fused: bool  # offers `intersect8` and `handle` to the compiled sweep kernels
+    fused: bool  # offers `triangles` (ray_kernels.TriangleScene) to the compiled sweep kernels
+
+    def cast_triangles(
+        self, rays: np.ndarray, distance: np.ndarray, geometry: np.ndarray, normal: np.ndarray
+    ) -> None:
+        """Rays float32 (N, 6) meet the meshes within their current hits (distance float32
+        (N,), inf: none; geometry id uint32 (N,); unit normal float32 (N, 3)), in place: a
+        triangle at or before the current hit takes its place."""
+        ...
 
     def cast(
         self,
         rays: np.ndarray,
-        planes: np.ndarray,
-        plane_geometry: np.ndarray,
+        exact: ray_kernels.ExactShapes,
         distance: np.ndarray,
         geometry: np.ndarray,
         normal: np.ndarray,
     ) -> None:
-        """Nearest hits of rays float32 (N, 6) on the meshes and the planes (ray_kernels.PLANE_ROW
-        rows, ids plane_geometry), in place: distance float32 (N,) (inf: none), geometry id
-        uint32 (N,) (MISS: none), unit normal float32 (N, 3) (zero: none)."""
+        """Nearest hits of rays float32 (N, 6) on the exact shapes and the meshes (ids as
+        `exact` and the mesh order give them), in place: distance float32 (N,) (inf: none),
+        geometry id uint32 (N,) (MISS: none), unit normal float32 (N, 3) (zero: none)."""
         ...
 
 
@@ -83,30 +90,28 @@ class EmbreeEngine:
         for vertices, triangles in meshes:
             self.scene.add_triangles(vertices, triangles)
         self.scene.commit()
-        self.intersect8 = self.scene.intersect8  # rtcIntersect8's address, for kernels
-        self.handle = self.scene.handle  # the RTCScene, for kernels
+        # rtcIntersect8's address and the RTCScene, for kernels.
+        self.triangles = ray_kernels.TriangleScene(
+            self.scene.intersect8, self.scene.handle, self.scene.geometry_count
+        )
+
+    def cast_triangles(
+        self, rays: np.ndarray, distance: np.ndarray, geometry: np.ndarray, normal: np.ndarray
+    ) -> None:
+        """See RayEngine.cast_triangles (ray_kernels.triangles_within; rays contiguous)."""
+        ray_kernels.triangles_within(self.triangles, rays, 0, len(rays), distance, geometry, normal)
 
     def cast(
         self,
         rays: np.ndarray,
-        planes: np.ndarray,
-        plane_geometry: np.ndarray,
+        exact: ray_kernels.ExactShapes,
         distance: np.ndarray,
         geometry: np.ndarray,
         normal: np.ndarray,
     ) -> None:
-        """See RayEngine.cast (ray_kernels.cast_with_planes; rays contiguous)."""
-        ray_kernels.cast_with_planes(
-            self.intersect8,
-            self.handle,
-            rays,
-            0,
-            len(rays),
-            planes,
-            plane_geometry,
-            distance,
-            geometry,
-            normal,
+        """See RayEngine.cast (ray_kernels.cast_exact_first; rays contiguous)."""
+        ray_kernels.cast_exact_first(
+            self.triangles, exact, rays, 0, len(rays), distance, geometry, normal
         )
 
 
@@ -122,6 +127,7 @@ class Open3dEngine:
 
         self._tensor = o3d.core.Tensor
         self.scene = o3d.t.geometry.RaycastingScene()
+        self.meshes = len(meshes)
         for expected, (vertices, triangles) in enumerate(meshes):
             geometry_id = self.scene.add_triangles(
                 self._tensor(np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)),
@@ -130,26 +136,34 @@ class Open3dEngine:
             if geometry_id != expected:
                 raise RuntimeError("Open3D geometry ids are not consecutive")
 
+    def cast_triangles(
+        self, rays: np.ndarray, distance: np.ndarray, geometry: np.ndarray, normal: np.ndarray
+    ) -> None:
+        """See RayEngine.cast_triangles (Open3D's cast_rays, then ray_kernels.keep_nearer)."""
+        if self.meshes == 0 or len(rays) == 0:
+            return
+        hits = self.scene.cast_rays(self._tensor(np.ascontiguousarray(rays, dtype=np.float32)))
+        ray_kernels.keep_nearer(
+            distance,
+            geometry,
+            normal,
+            hits["t_hit"].numpy(),
+            hits["geometry_ids"].numpy(),
+            hits["primitive_normals"].numpy(),
+        )
+
     def cast(
         self,
         rays: np.ndarray,
-        planes: np.ndarray,
-        plane_geometry: np.ndarray,
+        exact: ray_kernels.ExactShapes,
         distance: np.ndarray,
         geometry: np.ndarray,
         normal: np.ndarray,
     ) -> None:
-        """See RayEngine.cast (Open3D's cast_rays, then ray_kernels.merge_planes)."""
+        """See RayEngine.cast (ray_kernels.nearest_exact, then cast_triangles)."""
         rays = np.ascontiguousarray(rays, dtype=np.float32)
-        if len(rays):
-            hits = self.scene.cast_rays(self._tensor(rays))
-            distance[:] = hits["t_hit"].numpy()
-            geometry[:] = hits["geometry_ids"].numpy()
-            normal[:] = hits["primitive_normals"].numpy()
-            normal[geometry == MISS] = 0.0
-        ray_kernels.merge_planes(
-            rays, 0, len(rays), planes, plane_geometry, distance, geometry, normal
-        )
+        ray_kernels.nearest_exact(exact, rays, 0, len(rays), distance, geometry, normal)
+        self.cast_triangles(rays, distance, geometry, normal)
 
 
 def requested_engine() -> str:
@@ -207,7 +221,7 @@ def count_crossings(
     edge or vertex counts one crossing there; odd counts put the origin inside a closed mesh."""
     rays = np.array(rays, dtype=np.float32).reshape(-1, 6)
     count = np.zeros(len(rays), dtype=np.int64)
-    no_planes = (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+    no_shapes = ray_kernels.no_exact_shapes()
     active = np.arange(len(rays))
     for _ in range(max_crossings):
         if active.size == 0:
@@ -216,7 +230,7 @@ def count_crossings(
         distance = np.empty(len(active), dtype=np.float32)
         geometry = np.empty(len(active), dtype=np.uint32)
         normal = np.empty((len(active), 3), dtype=np.float32)
-        engine.cast(current, *no_planes, distance, geometry, normal)
+        engine.cast(current, no_shapes, distance, geometry, normal)
         hit = geometry != MISS
         active = active[hit]
         count[active] += 1

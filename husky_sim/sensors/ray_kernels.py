@@ -6,21 +6,115 @@ the same arithmetic in numpy, in float32 where the LiDAR works in float32, whate
 
 The Embree kernels cast packets of 8 consecutive rays (rtcIntersect8, husky_sim.sensors.embree):
 within a column the rays share an origin and fan out by 0.35 deg, so a packet walks one path
-through the BVH. Planes are met exactly, before Embree, whose rays then stop at the plane; an
-engine that casts triangles only (the Open3D fallback, husky_sim.sensors.ray_engines) meets
-them after, with merge_planes, for the same hits.
+through the BVH. Planes and primitives (husky_sim.sensors.primitives) are met exactly, before
+Embree, whose rays then stop at that hit; an engine that casts triangles only (the Open3D
+fallback, husky_sim.sensors.ray_engines) meets them after (keep_nearer), for the same hits.
+
+The kernels' inputs are typed named tuples, defined here at module level (so that
+`cache=True` finds their types) and built once per scene or per LiDAR: `TriangleScene` (the
+Embree scene), `ExactShapes` (what is intersected in closed form), `Beams`, `RangeModel` and
+`PointModel` (fixed by the LiDAR's layout and config), `RayBuffers` (its per-ray scratch) and
+`SweepPose` (per sweep). Numba reads their fields by name at the cost of positional arguments.
 """
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
-from husky_sim.sensors import embree
+from husky_sim.sensors import embree, primitives
 
 # Planes packed as rows: centre (3), x axis (3), y axis (3), normal (3), half sizes (2; 0 is
 # unbounded, as in MuJoCo), all world frame.
 PLANE_ROW = 14
+
+
+class TriangleScene(NamedTuple):
+    """A committed Embree scene as the kernels call it (ray_engines.EmbreeEngine.triangles)."""
+
+    intersect8: int  # rtcIntersect8's address
+    handle: int  # the RTCScene
+    meshes: int  # how many meshes it holds (0: the kernels skip Embree)
+
+
+class ExactShapes(NamedTuple):
+    """Surfaces met in closed form rather than as triangles, world frame."""
+
+    planes: np.ndarray  # float64 (P, PLANE_ROW) rows
+    plane_geometry: np.ndarray  # uint32 (P,): each plane's geometry id
+    primitives: np.ndarray  # float64 (Q, primitives.PRIMITIVE_ROW) rows
+    primitive_geometry: np.ndarray  # uint32 (Q,): each primitive's geometry id
+
+
+def no_exact_shapes() -> ExactShapes:
+    """ExactShapes without any shape (a triangle-only query)."""
+    return ExactShapes(
+        np.zeros((0, PLANE_ROW)),
+        np.zeros(0, np.uint32),
+        np.zeros((0, primitives.PRIMITIVE_ROW)),
+        np.zeros(0, np.uint32),
+    )
+
+
+class SweepPose(NamedTuple):
+    """Where each column of a sweep fires from (Lidar._sweep_axes), float32, world frame:
+    (columns, 3) each, or (1, 3) shared by every column."""
+
+    origins: np.ndarray  # m
+    horizontal: np.ndarray  # unit horizontal axis of each column
+    up: np.ndarray  # unit up axis of the sensor
+
+
+class Beams(NamedTuple):
+    """The fixed layout of the rays a LiDAR casts (its cast rays, in cast order)."""
+
+    ring: np.ndarray  # uint16 per cast ray
+    column: np.ndarray  # uint16 per cast ray
+    ray_id: np.ndarray  # int64 per cast ray: ring * columns + column, picks its noise draw
+    cos_altitude: np.ndarray  # float32 per ring
+    sin_altitude: np.ndarray  # float32 per ring
+
+
+class RangeModel(NamedTuple):
+    """How a hit distance becomes a measured range (measure_ranges)."""
+
+    noise: np.ndarray  # float32 (65536,) m: the range noise of each 16-bit draw
+    resolution: np.float32  # m, quantisation step (0: none)
+    min_range: np.float32  # m
+    max_range: np.float32  # m
+
+
+class RayBuffers(NamedTuple):
+    """Per cast ray scratch, rewritten every sweep."""
+
+    rays: np.ndarray  # float32 (K, 6): origin, unit direction (world)
+    distance: np.ndarray  # float32 (K,) m, inf: no hit
+    geometry: np.ndarray  # uint32 (K,) geometry id, embree.MISS: none
+    normal: np.ndarray  # float32 (K, 3) unit normal (world), zero: none
+    measured: np.ndarray  # float32 (K,) m, NaN: no return
+
+
+class PointModel(NamedTuple):
+    """What write_points needs beyond the rays: per cast ray fields, per geometry labels and
+    the terrain slope table (lidar._terrain_slope_table)."""
+
+    local: np.ndarray  # float32 (3, K): sensor-frame unit direction of each cast ray
+    offset: np.ndarray  # float32 (K,) s: the column's firing time from the sweep start
+    class_of: np.ndarray  # int16 per geometry id: semantic class
+    traversable_of: np.ndarray  # bool per geometry id
+    geom_of: np.ndarray  # int32 per geometry id: MuJoCo geom id
+    reflectivity: np.ndarray  # float32 per class
+    min_slope_cosine: np.float32  # cos(max_slope)
+    terrain_geometry: np.uint32  # geometry id of the heightfield (MISS-like: none)
+    terrain_flat: np.ndarray  # uint8 (rows, columns): the smoothed slope is within the limit
+    terrain_grid: np.ndarray  # float64 (4,): x0, y0 (m), 1/dx, 1/dy (1/m) of the table
+
+
+# Columns whose fans share one prefilter of the primitives (nearest_exact_fans).
+_FAN_GROUP = 8
 
 # Rays per block of trace_sweep (a multiple of the packet size).
 _BLOCK = 1024
@@ -38,129 +132,323 @@ def nearest_planes(
     """The first plane each of rays first .. last - 1 meets (rays float32 (N, 6): origin,
     direction): its distance and row into plane_distance, plane_row (from index 0); inf, -1 for
     none. As MuJoCo's ray_plane: a plane is hit only from its front side (direction against the
-    normal), inside its half sizes (0: unbounded)."""
-    for i in range(first, last):
-        best, row = np.inf, -1
-        for p in range(planes.shape[0]):
-            cx, cy, cz = planes[p, 0], planes[p, 1], planes[p, 2]
-            nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
-            half_x, half_y = planes[p, 12], planes[p, 13]
+    normal), inside its half sizes (0: unbounded). Plane by plane, its row read once."""
+    plane_distance[: last - first] = np.inf
+    plane_row[: last - first] = -1
+    for p in range(planes.shape[0]):
+        cx, cy, cz = planes[p, 0], planes[p, 1], planes[p, 2]
+        ax, ay, az = planes[p, 3], planes[p, 4], planes[p, 5]
+        bx, by, bz = planes[p, 6], planes[p, 7], planes[p, 8]
+        nx, ny, nz = planes[p, 9], planes[p, 10], planes[p, 11]
+        half_x, half_y = planes[p, 12], planes[p, 13]
+        for i in range(first, last):
             facing = rays[i, 3] * nx + rays[i, 4] * ny + rays[i, 5] * nz
             if facing > -1e-12:
                 continue
             ox, oy, oz = rays[i, 0] - cx, rays[i, 1] - cy, rays[i, 2] - cz
             t = -(ox * nx + oy * ny + oz * nz) / facing
-            if t < 0.0 or t >= best:
+            if t < 0.0 or t >= plane_distance[i - first]:
                 continue
             hx = ox + t * rays[i, 3]
             hy = oy + t * rays[i, 4]
             hz = oz + t * rays[i, 5]
-            across = hx * planes[p, 3] + hy * planes[p, 4] + hz * planes[p, 5]
-            if half_x > 0.0 and abs(across) > half_x:
+            if half_x > 0.0 and abs(hx * ax + hy * ay + hz * az) > half_x:
                 continue
-            along = hx * planes[p, 6] + hy * planes[p, 7] + hz * planes[p, 8]
-            if half_y > 0.0 and abs(along) > half_y:
+            if half_y > 0.0 and abs(hx * bx + hy * by + hz * bz) > half_y:
                 continue
-            best, row = t, p
-        plane_distance[i - first], plane_row[i - first] = best, row
+            plane_distance[i - first], plane_row[i - first] = t, p
 
 
 @numba.njit(cache=True, nogil=True)
-def cast_with_planes(
-    function: int,
-    scene: int,
+def _planes_first(
+    exact: ExactShapes,
     rays: np.ndarray,
     first: int,
     last: int,
-    planes: np.ndarray,
-    plane_geometry: np.ndarray,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+    plane_distance: np.ndarray,
+) -> None:
+    """The nearest plane hit of rays first .. last - 1 into distance, geometry, normal (inf,
+    MISS, zero: none) and its float64 distance into plane_distance (from index 0)."""
+    planes = exact.planes
+    plane_row = np.empty(last - first, dtype=np.int64)
+    nearest_planes(rays, first, last, planes, plane_distance, plane_row)
+    for i in range(first, last):
+        row = plane_row[i - first]
+        if row < 0:
+            distance[i], geometry[i] = np.inf, embree.MISS
+            normal[i, 0] = normal[i, 1] = normal[i, 2] = 0.0
+        else:
+            distance[i], geometry[i] = plane_distance[i - first], exact.plane_geometry[row]
+            normal[i, 0], normal[i, 1], normal[i, 2] = (
+                planes[row, 9],
+                planes[row, 10],
+                planes[row, 11],
+            )
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def nearest_exact(
+    exact: ExactShapes,
+    rays: np.ndarray,
+    first: int,
+    last: int,
     distance: np.ndarray,
     geometry: np.ndarray,
     normal: np.ndarray,
 ) -> None:
     """Nearest hits of rays first .. last - 1 of rays float32 (N, 6) (origin, direction;
-    distances in units of its length) on an Embree scene (function: rtcIntersect8's address,
-    scene: its handle) and planes (rows of PLANE_ROW, ids plane_geometry): distance float32
-    (inf: none), geometry id uint32 (embree.MISS: none), unit normal float32 (zero: none).
-
-    Packet by packet, Embree's rays stop at the nearest plane; a ray Embree misses meets that
-    plane. (The packet loop stays inside this function: a call per packet that passes arrays
-    cost 5 ms a sweep in reference counting.)"""
-    packet, words, valid = embree.aligned_packet()
+    distances in units of its length) on the exact shapes: distance float32 (inf: none),
+    geometry id uint32 (embree.MISS: none), unit normal float32 (zero: none). Every primitive
+    is a candidate of every ray (its bounding sphere first): for any rays."""
     plane_distance = np.empty(last - first, dtype=np.float64)
-    plane_row = np.empty(last - first, dtype=np.int64)
-    nearest_planes(rays, first, last, planes, plane_distance, plane_row)
+    _planes_first(exact, rays, first, last, distance, geometry, normal, plane_distance)
+    count = exact.primitives.shape[0]
+    if count == 0:
+        return
+    rows, rows_geometry = exact.primitives, exact.primitive_geometry
+    for i in range(first, last):
+        px, py, pz = np.float64(rays[i, 0]), np.float64(rays[i, 1]), np.float64(rays[i, 2])
+        qx, qy, qz = np.float64(rays[i, 3]), np.float64(rays[i, 4]), np.float64(rays[i, 5])
+        best = plane_distance[i - first]
+        for p in range(count):  # the same steps, in the same order, as nearest_exact_fans
+            row = primitives.row_values(rows, p)
+            ox, oy, oz = primitives.unit_origin(row, px, py, pz)
+            t, nx, ny, nz = primitives.unit_hit(row, ox, oy, oz, qx, qy, qz, best)
+            if t < best:
+                best, distance[i], geometry[i] = t, t, rows_geometry[p]
+                normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _group_subset(
+    rows: np.ndarray,
+    sweep: SweepPose,
+    first_column: int,
+    origin: np.ndarray,
+    plane_normal: np.ndarray,
+    subset: np.ndarray,
+) -> int:
+    """primitives.group_candidates for the fans of columns first_column ..
+    first_column + _FAN_GROUP - 1 of a sweep (origin, plane_normal: scratch (3,))."""
+    origins, horizontal, up = sweep.origins, sweep.horizontal, sweep.up
+    last_column = min(first_column + _FAN_GROUP, horizontal.shape[0])
+    normal_spread, origin_spread = 0.0, 0.0
+    for j in range(first_column, last_column):
+        o = j if origins.shape[0] > 1 else 0
+        u = j if up.shape[0] > 1 else 0
+        nx = horizontal[j, 1] * up[u, 2] - horizontal[j, 2] * up[u, 1]
+        ny = horizontal[j, 2] * up[u, 0] - horizontal[j, 0] * up[u, 2]
+        nz = horizontal[j, 0] * up[u, 1] - horizontal[j, 1] * up[u, 0]
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / length, ny / length, nz / length
+        if j == first_column:
+            origin[0], origin[1], origin[2] = origins[o, 0], origins[o, 1], origins[o, 2]
+            plane_normal[0], plane_normal[1], plane_normal[2] = nx, ny, nz
+        # Either sign of the normal describes the plane: the nearer one.
+        apart = min(
+            math.sqrt(
+                (nx - plane_normal[0]) ** 2
+                + (ny - plane_normal[1]) ** 2
+                + (nz - plane_normal[2]) ** 2
+            ),
+            math.sqrt(
+                (nx + plane_normal[0]) ** 2
+                + (ny + plane_normal[1]) ** 2
+                + (nz + plane_normal[2]) ** 2
+            ),
+        )
+        normal_spread = max(normal_spread, apart)
+        moved = math.sqrt(
+            (origins[o, 0] - origin[0]) ** 2
+            + (origins[o, 1] - origin[1]) ** 2
+            + (origins[o, 2] - origin[2]) ** 2
+        )
+        origin_spread = max(origin_spread, moved)
+    return primitives.group_candidates(
+        rows,
+        origin,
+        plane_normal,
+        normal_spread * (1.0 + 1e-6) + 1e-9,
+        origin_spread + 1e-6,
+        subset,
+    )
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def nearest_exact_fans(
+    exact: ExactShapes,
+    rays: np.ndarray,
+    first: int,
+    last: int,
+    sweep: SweepPose,
+    beams: Beams,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+) -> None:
+    """nearest_exact for rays filled by fill_rays (same sweep and beams): the rays of one
+    column share an origin and lie in the plane of its horizontal and up axes, so each run of
+    rays of one column is tested only against the primitives whose bounding sphere crosses that
+    fan (primitives.fan_candidates). The same hits as nearest_exact."""
+    plane_distance = np.empty(last - first, dtype=np.float64)
+    _planes_first(exact, rays, first, last, distance, geometry, normal, plane_distance)
+    rows, rows_geometry = exact.primitives, exact.primitive_geometry
+    if rows.shape[0] == 0:
+        return
+    origins, horizontal, up = sweep.origins, sweep.horizontal, sweep.up
+    column, ring, sin_altitude = beams.column, beams.ring, beams.sin_altitude
+    moving_origin, moving_up = origins.shape[0] > 1, up.shape[0] > 1
+    candidates, subset = np.empty(rows.shape[0], np.int64), np.empty(rows.shape[0], np.int64)
+    sine_low, sine_high = np.empty(rows.shape[0]), np.empty(rows.shape[0])
+    origin, forward, fan_up = np.empty(3), np.empty(3), np.empty(3)
+    group_origin, group_normal = np.empty(3), np.empty(3)
+    group, subset_count = -1, 0
+    start = first
+    while start < last:  # one run of rays of one column at a time
+        j = column[start]
+        stop = start + 1
+        while stop < last and column[stop] == j:
+            stop += 1
+        if j // _FAN_GROUP != group:  # a new group of columns: the primitives near its fans
+            group = j // _FAN_GROUP
+            subset_count = _group_subset(
+                rows, sweep, group * _FAN_GROUP, group_origin, group_normal, subset
+            )
+        o = j if moving_origin else 0
+        u = j if moving_up else 0
+        for axis in range(3):
+            origin[axis] = origins[o, axis]
+            forward[axis] = horizontal[j, axis]
+            fan_up[axis] = up[u, axis]
+        count = primitives.fan_candidates(
+            rows, subset, subset_count, origin, forward, fan_up, candidates, sine_low, sine_high
+        )
+        px, py, pz = (
+            np.float64(rays[start, 0]),
+            np.float64(rays[start, 1]),
+            np.float64(rays[start, 2]),
+        )
+        for c in range(count):  # in index order, as nearest_exact: the same bits
+            p = candidates[c]
+            row = primitives.row_values(rows, p)
+            ox, oy, oz = primitives.unit_origin(row, px, py, pz)
+            # No hit nearer than the bounding sphere (fan rays are unit within float32).
+            centre = math.sqrt((row[1] - px) ** 2 + (row[2] - py) ** 2 + (row[3] - pz) ** 2)
+            near = (centre - row[16]) * (1.0 - 1e-6) - 1e-6
+            # The run goes ring by ring, altitudes descending: the rays within the band.
+            low, high = start, stop
+            while low < high:  # first ray with sine <= sine_high
+                middle = (low + high) // 2
+                if sin_altitude[ring[middle]] > sine_high[c]:
+                    low = middle + 1
+                else:
+                    high = middle
+            for i in range(low, stop):
+                if sin_altitude[ring[i]] < sine_low[c]:
+                    break
+                best = plane_distance[i - first]
+                if near >= best:
+                    continue
+                qx, qy, qz = np.float64(rays[i, 3]), np.float64(rays[i, 4]), np.float64(rays[i, 5])
+                t, nx, ny, nz = primitives.unit_hit(row, ox, oy, oz, qx, qy, qz, best)
+                if t < best:
+                    plane_distance[i - first], distance[i], geometry[i] = t, t, rows_geometry[p]
+                    normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        start = stop
+
+
+@numba.njit(cache=True, nogil=True)
+def triangles_within(
+    scene: TriangleScene,
+    rays: np.ndarray,
+    first: int,
+    last: int,
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+) -> None:
+    """Rays first .. last - 1 meet the Embree scene within their current hit (distance, inf for
+    none): a triangle at or before it takes its place (distance, geometry id, unit normal).
+
+    Packet by packet: Embree's rays stop at the current hit (its tfar). (The packet loop stays
+    inside this function: a call per packet that passes arrays cost 5 ms a sweep in reference
+    counting.)"""
+    if scene.meshes == 0:
+        return
+    packet, words, valid = embree.aligned_packet()
     hit_normal = np.empty(3, dtype=np.float32)
+    function, handle = np.uintp(scene.intersect8), np.uintp(scene.handle)
     for start in range(first, last, embree.PACKET):
         lanes = min(embree.PACKET, last - start)
         for lane in range(embree.PACKET):
             if lane < lanes:
                 valid[lane] = -1
-                far = np.float32(plane_distance[start + lane - first])
-                embree.load_ray(packet, words, lane, rays[start + lane], far)
+                embree.load_ray(packet, words, lane, rays[start + lane], distance[start + lane])
             else:
                 valid[lane] = 0
-        embree.intersect8_call(
-            np.uintp(function), valid.ctypes.data, np.uintp(scene), packet.ctypes.data
-        )
+        embree.intersect8_call(function, valid.ctypes.data, handle, packet.ctypes.data)
         for lane in range(lanes):
             i = start + lane
-            distance[i], geometry[i] = embree.read_hit(packet, words, lane, hit_normal)
-            row = plane_row[i - first]
-            if geometry[i] == embree.MISS and row >= 0:
-                distance[i] = plane_distance[i - first]
-                geometry[i] = plane_geometry[row]
-                hit_normal[0] = planes[row, 9]
-                hit_normal[1] = planes[row, 10]
-                hit_normal[2] = planes[row, 11]
-            normal[i, 0], normal[i, 1], normal[i, 2] = hit_normal[0], hit_normal[1], hit_normal[2]
+            far, hit = embree.read_hit(packet, words, lane, hit_normal)
+            if hit != embree.MISS:
+                distance[i], geometry[i] = far, hit
+                normal[i, 0], normal[i, 1], normal[i, 2] = (
+                    hit_normal[0],
+                    hit_normal[1],
+                    hit_normal[2],
+                )
 
 
 @numba.njit(cache=True, nogil=True)
-def merge_planes(
+def cast_exact_first(
+    scene: TriangleScene,
+    exact: ExactShapes,
     rays: np.ndarray,
     first: int,
     last: int,
-    planes: np.ndarray,
-    plane_geometry: np.ndarray,
     distance: np.ndarray,
     geometry: np.ndarray,
     normal: np.ndarray,
 ) -> None:
-    """Rays first .. last - 1 whose nearest plane lies before their triangle hit (distance,
-    geometry, normal as a triangle-only engine filled them; misses inf) take the plane's hit:
-    the answer of cast_with_planes (a triangle at or before the plane keeps the hit), for
-    engines that cannot stop a ray at a per-ray far limit."""
-    if planes.shape[0] == 0:
-        return
-    plane_distance = np.empty(last - first, dtype=np.float64)
-    plane_row = np.empty(last - first, dtype=np.int64)
-    nearest_planes(rays, first, last, planes, plane_distance, plane_row)
-    for i in range(first, last):
-        row = plane_row[i - first]
-        if row < 0 or distance[i] <= np.float32(plane_distance[i - first]):
-            continue
-        distance[i] = plane_distance[i - first]
-        geometry[i] = plane_geometry[row]
-        normal[i, 0], normal[i, 1], normal[i, 2] = planes[row, 9], planes[row, 10], planes[row, 11]
+    """Nearest hits of rays first .. last - 1 on the exact shapes (nearest_exact) and then on
+    the Embree scene within them (triangles_within): distance float32 (inf: none), geometry id
+    uint32 (embree.MISS: none), unit normal float32 (zero: none)."""
+    nearest_exact(exact, rays, first, last, distance, geometry, normal)
+    triangles_within(scene, rays, first, last, distance, geometry, normal)
 
 
 @numba.njit(cache=True, nogil=True)
-def fill_rays(
-    rays: np.ndarray,
-    first: int,
-    last: int,
-    origins: np.ndarray,
-    horizontal: np.ndarray,
-    up: np.ndarray,
-    ring: np.ndarray,
-    column: np.ndarray,
-    cos_altitude: np.ndarray,
-    sin_altitude: np.ndarray,
+def keep_nearer(
+    distance: np.ndarray,
+    geometry: np.ndarray,
+    normal: np.ndarray,
+    other_distance: np.ndarray,
+    other_geometry: np.ndarray,
+    other_normal: np.ndarray,
 ) -> None:
-    """Rays first .. last - 1 into rays (K, 6): ray k (of ring b = ring[k], column
-    j = column[k]) from origins[j] (or origins[0] when one) along
+    """Where the other hit (a triangle-only engine's, misses inf) lies at or before the current
+    one, it takes its place: the answer of triangles_within, for engines that cannot stop a ray
+    at a per-ray far limit."""
+    for i in range(distance.shape[0]):
+        if other_distance[i] <= distance[i] and other_geometry[i] != embree.MISS:
+            distance[i], geometry[i] = other_distance[i], other_geometry[i]
+            normal[i, 0], normal[i, 1], normal[i, 2] = (
+                other_normal[i, 0], other_normal[i, 1], other_normal[i, 2],
+            )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def fill_rays(rays: np.ndarray, first: int, last: int, sweep: SweepPose, beams: Beams) -> None:
+    """Rays first .. last - 1 into rays (K, 6): ray k (of ring b = beams.ring[k], column
+    j = beams.column[k]) from sweep.origins[j] (or [0] when one) along
     cos(alt_b) horizontal[j] + sin(alt_b) up[j] (or up[0])."""
+    # Fields read once, outside the loops: each read of an array field is a reference count.
+    origins, horizontal, up = sweep.origins, sweep.horizontal, sweep.up
+    ring, column = beams.ring, beams.column
+    cos_altitude, sin_altitude = beams.cos_altitude, beams.sin_altitude
     moving_origin = origins.shape[0] > 1
     moving_up = up.shape[0] > 1
     for k in range(first, last):
@@ -176,23 +464,22 @@ def fill_rays(
 
 @numba.njit(cache=True, nogil=True)
 def measure_ranges(
-    distance: np.ndarray,
+    buffers: RayBuffers,
     first: int,
     last: int,
     draws: np.ndarray,
     ray_id: np.ndarray,
-    noise: np.ndarray,
-    resolution: np.float32,
-    min_range: np.float32,
-    max_range: np.float32,
-    measured: np.ndarray,
+    ranges: RangeModel,
 ) -> int:
-    """Measured range of rays first .. last - 1 into `measured` (NaN: no return); return how
-    many are returns.
+    """Measured range of rays first .. last - 1 (buffers.distance) into buffers.measured (NaN:
+    no return); return how many are returns.
 
     Range: distance + noise[draws[ray_id]] (when draws is not empty; ray_id is each ray's index
     in the full sweep, which picks its draw), quantised to `resolution` (0: none, half to even),
     kept inside [min_range, max_range]."""
+    distance, measured = buffers.distance, buffers.measured
+    noise, resolution = ranges.noise, ranges.resolution
+    min_range, max_range = ranges.min_range, ranges.max_range
     noisy = draws.shape[0] > 0
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
     count = 0
@@ -212,47 +499,34 @@ def measure_ranges(
 
 @numba.njit(cache=True, nogil=True)
 def trace_sweep(
-    function: int,
-    scene: int,
+    scene: TriangleScene,
+    exact: ExactShapes,
     first: int,
     last: int,
-    rays: np.ndarray,
-    origins: np.ndarray,
-    horizontal: np.ndarray,
-    up: np.ndarray,
-    ring: np.ndarray,
-    column: np.ndarray,
-    cos_altitude: np.ndarray,
-    sin_altitude: np.ndarray,
-    planes: np.ndarray,
-    plane_geometry: np.ndarray,
+    sweep: SweepPose,
+    beams: Beams,
     draws: np.ndarray,
-    ray_id: np.ndarray,
-    noise: np.ndarray,
-    resolution: np.float32,
-    min_range: np.float32,
-    max_range: np.float32,
-    distance: np.ndarray,
-    geometry: np.ndarray,
-    normal: np.ndarray,
-    measured: np.ndarray,
-) -> int:
-    """fill_rays, cast_with_planes and measure_ranges on rays first .. last - 1 of a sweep,
-    block by block; return how many are returns. One call per part of a sweep; parts may run on
-    separate threads."""
-    count = 0
+    ranges: RangeModel,
+    buffers: RayBuffers,
+    model: PointModel,
+    out: np.ndarray,
+) -> tuple[int, int]:
+    """fill_rays, nearest_exact_fans, triangles_within, measure_ranges and write_points on rays
+    first .. last - 1 of a sweep (into buffers, points into `out` from row 0), block by block;
+    return (returns measured, points written), equal unless something is wrong. One call per
+    part of a sweep; parts may run on separate threads."""
+    measured = written = 0
     for start in range(first, last, _BLOCK):  # blocks that stay in cache from pass to pass
         stop = min(start + _BLOCK, last)
-        fill_rays(
-            rays, start, stop, origins, horizontal, up, ring, column, cos_altitude, sin_altitude
-        )
-        cast_with_planes(
-            function, scene, rays, start, stop, planes, plane_geometry, distance, geometry, normal
-        )
-        count += measure_ranges(
-            distance, start, stop, draws, ray_id, noise, resolution, min_range, max_range, measured
-        )
-    return count
+        rays, distance, geometry, normal = (
+            buffers.rays, buffers.distance, buffers.geometry, buffers.normal,
+        )  # fmt: skip
+        fill_rays(rays, start, stop, sweep, beams)
+        nearest_exact_fans(exact, rays, start, stop, sweep, beams, distance, geometry, normal)
+        triangles_within(scene, rays, start, stop, distance, geometry, normal)
+        measured += measure_ranges(buffers, start, stop, draws, beams.ray_id, ranges)
+        written += write_points(out[written:], start, stop, buffers, beams, model)
+    return measured, written
 
 
 @numba.njit(cache=True, nogil=True)
@@ -260,23 +534,9 @@ def write_points(
     out: np.ndarray,
     first: int,
     last: int,
-    measured: np.ndarray,
-    distance: np.ndarray,
-    geometry: np.ndarray,
-    normal: np.ndarray,
-    rays: np.ndarray,
-    local: np.ndarray,
-    ring: np.ndarray,
-    column: np.ndarray,
-    offset: np.ndarray,
-    class_of: np.ndarray,
-    traversable_of: np.ndarray,
-    geom_of: np.ndarray,
-    reflectivity: np.ndarray,
-    min_slope_cosine: np.float32,
-    terrain_geometry: np.uint32,
-    terrain_flat: np.ndarray,
-    terrain_grid: np.ndarray,
+    buffers: RayBuffers,
+    beams: Beams,
+    model: PointModel,
 ) -> int:
     """Write the returns among rays first .. last - 1 (measured range not NaN) into `out`
     (POINT_DTYPE, in ray order from row 0); return their count.
@@ -284,6 +544,18 @@ def write_points(
     Intensity is the class reflectivity times |cos(incidence)|; a point is traversable when its
     geom is and the normal, turned toward the sensor, is within the slope limit.
     """
+    # Fields read once, outside the loop: each read of an array field is a reference count.
+    measured, distance, geometry = buffers.measured, buffers.distance, buffers.geometry
+    normal, rays, ring, column = buffers.normal, buffers.rays, beams.ring, beams.column
+    local, offset, class_of, reflectivity = (
+        model.local,
+        model.offset,
+        model.class_of,
+        model.reflectivity,
+    )
+    traversable_of, geom_of = model.traversable_of, model.geom_of
+    min_slope_cosine, terrain_geometry = model.min_slope_cosine, model.terrain_geometry
+    terrain_flat, terrain_grid = model.terrain_flat, model.terrain_grid
     count = 0
     for i in range(first, last):
         d = measured[i]

@@ -1,14 +1,16 @@
-"""Ray casting against a compiled world: a ray-engine scene, with MuJoCo as the exact check.
+"""Ray casting against a compiled world: exact shapes and a ray-engine scene, with MuJoCo as the
+exact check.
 
-`Raycaster.from_model` tessellates every geom the robot does not own (heightfields, boxes,
-cylinders, capsules, spheres, ellipsoids and meshes) into one triangle scene, once per world,
-at the geom poses of the given `MjData`, on a ray engine (husky_sim.sensors.ray_engines: the
-direct Embree binding, or Open3D's ray caster where that cannot load; `engine_name` says
-which); planes are intersected exactly (ray_kernels.nearest_planes, one-sided and unbounded at
-size 0 as in MuJoCo) and Embree's rays stop at them: a world-sized quad made the Embree cast
-~15 % slower, tiles of it slower still (measured, obstacle_course). Curved primitives are
-tessellated so that the surface lies within `tolerance_m` of MuJoCo's exact primitive (a few
-millimetres by default, well inside the 2 cm the LiDAR needs). `cast` answers a batch of
+`Raycaster.from_model` takes every geom the robot does not own, once per world, at the geom
+poses of the given `MjData`. Planes (ray_kernels.nearest_planes, one-sided and unbounded at
+size 0 as in MuJoCo) and the primitives (spheres, capsules, ellipsoids, cylinders, boxes:
+husky_sim.sensors.primitives) are intersected in closed form; heightfields and meshes become
+one triangle scene on a ray engine (husky_sim.sensors.ray_engines: the direct Embree binding,
+or Open3D's ray caster where that cannot load; `engine_name` says which), whose rays stop at
+the exact hit. (A world-sized quad made the Embree cast ~15 % slower than the exact plane; the
+obstacle course's trees tessellated at 3 mm were 510,724 triangles.) With exact_primitives
+False the primitives are tessellated so that the surface lies within `tolerance_m` of MuJoCo's
+(the scene the bench compares against). `cast` answers a batch of
 rays; `cast_exact` answers the same rays with `mujoco.mj_multiRay` on live geom poses (slow on
 heightfields, kept as the reference). Both skip the same geoms: the robot's (by semantic class)
 and those MuJoCo's own ray caster ignores (fully transparent ones). The engine is chosen when
@@ -30,7 +32,7 @@ from typing import NamedTuple, TypeVar
 import mujoco
 import numpy as np
 
-from husky_sim.sensors import ray_kernels
+from husky_sim.sensors import primitives, ray_kernels
 from husky_sim.sensors.embree import MISS
 from husky_sim.sensors.ray_engines import RayEngine, build_engine
 from husky_sim.sim.semantics import GeomSemantics
@@ -65,7 +67,7 @@ class Raycaster:
         included: np.ndarray,
         triangle_count: int,
         threads: int = 0,
-        planes: tuple[np.ndarray, np.ndarray] | None = None,
+        exact: ray_kernels.ExactShapes | None = None,
     ) -> None:
         self.model = model
         self.engine = engine  # the committed scene (ray_engines.EmbreeEngine or Open3dEngine)
@@ -75,8 +77,8 @@ class Raycaster:
         # Worker threads of `map` (0: one per core this process may use).
         self.threads = threads if threads > 0 else len(os.sched_getaffinity(0))
         self._pool: ThreadPoolExecutor | None = None
-        # Exact planes: ray_kernels.nearest_planes rows and their geometry ids (after the meshes').
-        self.planes = planes or (np.zeros((0, ray_kernels.PLANE_ROW)), np.zeros(0, np.uint32))
+        # Shapes met in closed form (planes, primitives), geometry ids after the meshes'.
+        self.exact = exact or ray_kernels.no_exact_shapes()
         # geom id -> geometry id; the extra last entry (reached by geom -1) is a miss.
         self.geometry_of_geom = np.full(model.ngeom + 1, MISS, dtype=np.uint32)
         self.geometry_of_geom[geom_of_geometry] = np.arange(geom_of_geometry.size)
@@ -94,11 +96,16 @@ class Raycaster:
         tolerance_m: float = 0.003,
         threads: int = 0,
         engine: str | None = None,
+        exact_primitives: bool = True,
     ) -> Raycaster:
         """Build the scene from the geoms of `model` at the poses of `data` (its qpos and mocap).
 
         geom_groups: only geoms of these MuJoCo groups (all groups when None).
-        tolerance_m: largest gap between a tessellated curved surface and the exact primitive.
+        tolerance_m: largest gap between a tessellated curved surface and the exact primitive
+            (with exact_primitives False).
+        exact_primitives: spheres, capsules, ellipsoids, cylinders and boxes are met in closed
+            form (husky_sim.sensors.primitives); False tessellates them into the triangle scene
+            (the scene before exact primitives, kept as a reference for the bench).
         threads: worker threads of `map` (0: one per core).
         engine: "embree", "open3d" or "auto" (ray_engines.build_engine; None: the environment's
             $HUSKY_SIM_RAY_ENGINE, read now).
@@ -117,11 +124,15 @@ class Raycaster:
         meshes: list[tuple[np.ndarray, np.ndarray]] = []
         geom_of_geometry: list[int] = []
         planes: list[tuple[int, np.ndarray]] = []
+        closed_form: list[int] = []
         triangle_count = 0
         for geom_id in np.flatnonzero(included):
             rotation = posed.geom_xmat[geom_id].reshape(3, 3)
             if model.geom_type[geom_id] == mujoco.mjtGeom.mjGEOM_PLANE:
                 planes.append((int(geom_id), _plane_row(model, posed, int(geom_id))))
+                continue
+            if exact_primitives and int(model.geom_type[geom_id]) in primitives.KINDS:
+                closed_form.append(int(geom_id))
                 continue
             vertices, triangles = tessellate_geom(model, int(geom_id), tolerance_m, 0.0)
             if triangles.shape[0] == 0:
@@ -131,12 +142,20 @@ class Raycaster:
             geom_of_geometry.append(int(geom_id))
             triangle_count += int(triangles.shape[0])
         scene = build_engine(meshes, engine)
-        # Planes are intersected exactly, under the ids that follow the meshes'.
+        # Planes, then primitives, are intersected exactly, under the ids that follow the meshes'.
         plane_rows = np.zeros((len(planes), ray_kernels.PLANE_ROW))
         plane_ids = np.arange(len(geom_of_geometry), len(geom_of_geometry) + len(planes))
         for row, (geom_id, plane) in enumerate(planes):
             plane_rows[row] = plane
             geom_of_geometry.append(geom_id)
+        primitive_ids = np.arange(len(closed_form)) + len(geom_of_geometry)
+        geom_of_geometry.extend(closed_form)
+        exact = ray_kernels.ExactShapes(
+            plane_rows,
+            plane_ids.astype(np.uint32),
+            primitives.primitive_rows(model, posed, np.asarray(closed_form, dtype=np.int64)),
+            primitive_ids.astype(np.uint32),
+        )
         return cls(
             model,
             scene,
@@ -144,7 +163,7 @@ class Raycaster:
             included,
             triangle_count,
             threads,
-            (plane_rows, plane_ids.astype(np.uint32)),
+            exact,
         )
 
     @property
@@ -170,7 +189,7 @@ class Raycaster:
         """Nearest hits of rays float32 (N, 6) (origin, direction; world frame, contiguous), in
         place: distance float32 (N,) (+inf for a miss), geometry ids uint32 (N,) (map them
         through `geom_of_geometry`; MISS for a miss) and unit normals float32 (N, 3)."""
-        self.engine.cast(rays, *self.planes, distance, geometry, normal)
+        self.engine.cast(rays, self.exact, distance, geometry, normal)
 
     def geom_ids(self, geometry_ids: np.ndarray) -> np.ndarray:
         """MuJoCo geom ids (int32, -1 for a miss) of raw geometry ids."""
