@@ -13,12 +13,13 @@ setup:
 	@$(MAKE) --no-print-directory $(STAMP)
 
 # torch==2.13.0 first: on these machines it is a CPU wheel on local disk, and installing it before
-# the package keeps pip from resolving a multi-GB CUDA build. The package itself asks for torch>=2.2.
+# the package keeps pip from resolving a multi-GB CUDA build (the package asks for torch>=2.13).
+# The dev and ray extras: the test suite runs the sweep engine on a real local Ray.
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -c constraints.txt torch==2.13.0
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ray]'
 	touch $(STAMP)
 
 run: setup

@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=float, help="simulated seconds (overrides the scenario's duration)"
     )
     _add_output_options(run)
+    _add_set_option(run)
+    _add_sweep_parser(verbs)
 
     drive = verbs.add_parser("drive", help="open-loop driving in a world")
     drive.add_argument("--world", required=True, help=WORLD_HELP)
@@ -106,6 +108,11 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument(
         "--seeds", type=positive_int, default=1, help="obstacles: seeded variants"
     )
+    experiment.add_argument(
+        "--jobs",
+        type=positive_int,
+        help="obstacles: worker processes (default: the cores this may use; 1: in this process)",
+    )
 
     add_plan_parser(verbs)
     add_perception_parsers(verbs, _VERBS)
@@ -138,6 +145,48 @@ def _add_goto_parser(verbs: argparse._SubParsersAction) -> None:
     goto.add_argument("--out", help="output folder (default runs/goto-<seed>/)")
     goto.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
     goto.add_argument("--no-record", action="store_true", help="do not write run.rrd")
+
+
+def _add_set_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario setting by its dotted key, e.g. navigator.mode=continuous or "
+        "world.scatter[0].count=5 (values as YAML scalars; repeatable)",
+    )
+
+
+def _add_sweep_parser(verbs: argparse._SubParsersAction) -> None:
+    """`sweep` (run by husky_sim.sweep.run_sweep)."""
+    sweep = verbs.add_parser(
+        "sweep",
+        help="seeds x a parameter grid over a scenario: parallel or on Ray, resumable, one report",
+        epilog="Re-running with the same --out skips the runs already complete. Exit 0: every "
+        "run completed (whatever its mission's result); 1: some run failed; 130: interrupted "
+        "(the finished runs and the report of them are kept).",
+    )
+    sweep.add_argument("scenario", help="scenario: name or path (see `husky-sim worlds`)")
+    seeds = sweep.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", type=positive_int, help="seeds 0 .. N-1 (default 1: seed 0)")
+    seeds.add_argument("--seed-list", help="comma-separated seeds, e.g. 3,7,11")
+    _add_set_option(sweep)
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a swept setting and its values (repeatable: the cells are the product)",
+    )
+    sweep.add_argument(
+        "--jobs", type=positive_int, help="worker processes (default: the cores this may use)"
+    )
+    sweep.add_argument(
+        "--ray", metavar="ADDRESS", help="run on a Ray cluster: auto, ray://HOST:10001, or local"
+    )
+    sweep.add_argument("--out", help="sweep folder (default runs/sweep-<scenario>/)")
+    sweep.add_argument("--no-record", action="store_true", help="do not write run.rrd")
 
 
 def nonnegative_int(text: str) -> int:
@@ -235,7 +284,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from husky_sim.scenario import DEFAULT_SCENARIO, load_scenario
 
     path = resolve_scenario(args.scenario, "scenario") if args.scenario else DEFAULT_SCENARIO
-    scenario = _seeded(load_scenario(path), args.seed)
+    if args.set:
+        from husky_sim.api import load_scenario_input
+        from husky_sim.sweep import parse_assignment
+
+        overrides = dict(parse_assignment(text) for text in args.set)
+        scenario = _seeded(load_scenario_input(path, overrides), args.seed)
+    else:
+        scenario = _seeded(load_scenario(path), args.seed)
     if args.duration is not None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise InputError(
@@ -245,6 +301,42 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from husky_sim.api import run
 
     return _report(run(scenario, out=_out_dir(args, scenario), record=not args.no_record))
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from husky_sim.sweep import parse_assignment, parse_grid, run_sweep
+
+    if args.seed_list is not None:
+        try:
+            seeds = [int(part) for part in args.seed_list.split(",") if part.strip()]
+        except ValueError:
+            raise InputError(
+                f"--seed-list: expected comma-separated integers, got {args.seed_list!r}"
+            ) from None
+    else:
+        seeds = list(range(args.seeds or 1))
+    overrides = dict(parse_assignment(text) for text in args.set)
+    grid = dict(parse_grid(text) for text in args.grid)
+    out = Path(args.out) if args.out else Path("runs") / f"sweep-{Path(args.scenario).stem}"
+    result = run_sweep(
+        args.scenario,
+        out,
+        seeds=seeds,
+        set=overrides,
+        grid=grid,
+        jobs=args.jobs,
+        ray=args.ray,
+        record=not args.no_record,
+    )
+    print((out / "summary.md").read_text(), end="")
+    print(
+        f"outputs         {out}/ (runs.csv, summary.md, summary.json, figures; "
+        f"{result.executed} run(s) done now, {result.skipped} found complete)"
+    )
+    if result.interrupted:
+        print("husky-sim sweep: interrupted; re-run the same command to finish", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_FAILED if result.failed or result.summary.get("failed") else EXIT_OK
 
 
 def _parse_floats(text: str, count: int, name: str) -> tuple[float, ...]:
@@ -426,7 +518,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         from husky_sim.experiments.obstacles import SCENARIO, run_obstacles_experiment
 
         scenario = scenario or SCENARIO
-        metrics = run_obstacles_experiment(out, seeds=args.seeds, modes=modes, scenario=scenario)
+        metrics = run_obstacles_experiment(
+            out, seeds=args.seeds, modes=modes, scenario=scenario, jobs=args.jobs
+        )
         # The issue's bar: >= 95 % success in every mode, no collision in any run.
         passed = min(metrics["success_rate"].values()) >= 0.95 and not any(
             row["collisions"] for row in metrics["rows"]
@@ -480,6 +574,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 _VERBS = {
     "run": _cmd_run,
+    "sweep": _cmd_sweep,
     "drive": _cmd_drive,
     "scan": _cmd_scan,
     "view": _cmd_view,

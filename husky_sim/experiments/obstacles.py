@@ -1,80 +1,107 @@
 """Experiment `obstacles` (thesis Figs 8.8-8.11): the 12-waypoint loop through the obstacle course.
 
-Both navigator modes (stop_and_plan, continuous), optionally over several seeds: seed 0 is the
-published world, seed s > 0 a variant with its own sensor noise and plan streams and every placed
-obstacle jittered (up to 0.5 m and 10 degrees, `world_config.jittered`) and new scatter. Reports
-waypoints reached/skipped, the three cases' counts, collisions, time, plan and classify times,
-XTE to the global route; figures of a classified cloud with its goal, an RRT tree with its path,
-a detour, a not-reached-then-replanned plan, and the driven loop over the world map.
+A preset over the sweep engine (husky_sim.sweep): the grid is the navigator's mode
+(stop_and_plan, continuous), over seeds 0 .. N-1: seed 0 is the published world, seed s > 0 a
+variant with its own sensor noise and plan streams and every placed obstacle jittered (up to
+0.5 m and 10 degrees, `world_config.jittered`; `seed_variant`) and new scatter. The runs go in
+parallel (`jobs`), resume when re-run into the same folder, and leave the sweep's report
+(runs.csv, summary.md/json, its figures) beside this experiment's: table.md/table.csv/
+metrics.json with waypoints reached/skipped, the three cases' counts, collisions, time, plan and
+classify times, XTE to the global route; and, drawn in the worker from seed 0's plans
+(`figure_writer`, kept in the run folder and copied here as <mode>_<figure>.png), a classified
+cloud with its goal, an RRT tree with its path, a detour, a not-reached-then-replanned plan and
+the driven loop over the world map.
 """
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from husky_sim.api import run
 from husky_sim.errors import InputError
 from husky_sim.navigation.navigator import PlanRecord
 from husky_sim.observers import PlanKeeper
 from husky_sim.planning.smoothing import arc_lengths
-from husky_sim.progress import progress_bar
 from husky_sim.recording.outputs import atomic_write_text, write_metrics, write_rows_csv
-from husky_sim.results import RunMetrics
 from husky_sim.scenario import WORLDS_DIR, ScenarioConfig, load_scenario
 from husky_sim.sim.world_config import jittered
+from husky_sim.sweep_figures import draw_obstacles
 
 SCENARIO = WORLDS_DIR / "scenarios" / "obstacle_navigation.yaml"
 MODES = ("stop_and_plan", "continuous")
 _JITTER_STREAM = 1000
 FIGURE_PLANS = 60  # plans whose clouds and trees are kept for the figures (seed 0)
+FIGURES = ("classified_cloud", "rrt_tree", "detour", "replan", "loop")
+_VARIANT = "husky_sim.experiments.obstacles:seed_variant"
+_FIGURE_WRITER = "husky_sim.experiments.obstacles:figure_writer"
 
 
 def run_obstacles_experiment(
-    out_dir: Path, seeds: int = 1, modes=MODES, scenario: Path = SCENARIO
+    out_dir: Path,
+    seeds: int = 1,
+    modes=MODES,
+    scenario: Path = SCENARIO,
+    jobs: int | None = 1,
+    ray: str | None = None,
 ) -> dict:
-    """Run every mode x seed of a navigator scenario (default the obstacle course); write
-    table.md/table.csv/metrics.json and the figures."""
+    """Run every mode x seed of a navigator scenario (default the obstacle course) as a sweep
+    into out_dir (jobs: worker processes, None: the cores; ray: a Ray address); write
+    table.md/table.csv/metrics.json and the figures. Ctrl-C: the tables of the finished runs
+    are written, then KeyboardInterrupt (a re-run finishes the rest)."""
+    from husky_sim.sweep import run_sweep
+
     out_dir = Path(out_dir)
     base = load_scenario(scenario)
     if base.navigator is None:
         raise InputError(f"{scenario}: navigator: the obstacles experiment needs a navigator")
+    sweep = run_sweep(
+        scenario,
+        out_dir,
+        seeds=range(seeds),
+        grid={"navigator.mode": list(modes)},
+        jobs=jobs,
+        ray=ray,
+        variant=_VARIANT,
+        observers=(_FIGURE_WRITER,),
+    )
     rows, skips = [], []
-    bar = progress_bar(total=len(modes) * seeds, desc="obstacles", unit="run")
-    for mode in modes:
-        for seed in range(seeds):
-            bar.set_postfix_str(f"{mode} seed {seed}")
-            scenario = replace(
-                base,
-                seed=seed,
-                world=base.world if seed == 0 else jittered(base.world, _jitter_rng(seed)),
-                navigator=replace(base.navigator, mode=mode),
-            )
-            folder = out_dir / f"{mode}-seed{seed}"
-            kept = FigureData(FIGURE_PLANS)
-            result = run(scenario, out=folder, observers=[kept])
-            metrics = result.metrics
-            rows.append(_row(mode, seed, metrics))
-            skips += [
-                f"- {mode}, seed {seed}: waypoint {skip['waypoint']} at {skip['t']:.0f} s, "
-                f"{skip['why']}"
-                for skip in metrics.skips
-            ]
-            if seed == 0:
-                _figures(kept, scenario, folder, out_dir, mode)
-            bar.update()
-    bar.close()
+    for record in sweep.records:
+        mode, seed = record["cell"]["navigator.mode"], record["seed"]
+        metrics = record.get("metrics")
+        rows.append(_row(mode, seed, metrics, record))
+        skips += [
+            f"- {mode}, seed {seed}: waypoint {skip['waypoint']} at {skip['t']:.0f} s, "
+            f"{skip['why']}"
+            for skip in (metrics or {}).get("skips") or []
+        ]
+        if seed == 0 and metrics is not None:
+            for name in FIGURES:
+                figure = out_dir / record["folder"] / f"{name}.png"
+                if figure.is_file():
+                    shutil.copyfile(figure, out_dir / f"{mode}_{name}.png")
     success = {
-        mode: float(np.mean([r["success"] for r in rows if r["mode"] == mode])) for mode in modes
+        mode: float(np.mean([r["success"] for r in rows if r["mode"] == mode] or [0.0]))
+        for mode in modes
     }
     _write_tables(rows, out_dir, success, seeds, skips)
     metrics = {"experiment": "obstacles", "seeds": seeds, "rows": rows, "success_rate": success}
     write_metrics(out_dir / "metrics.json", metrics)
+    if sweep.interrupted:
+        raise KeyboardInterrupt
     return metrics
+
+
+def seed_variant(config: ScenarioConfig, seed: int) -> ScenarioConfig:
+    """The experiment's world for `seed`: the published one at seed 0, else jittered."""
+    if seed == 0:
+        return config
+    return replace(config, world=jittered(config.world, _jitter_rng(seed)))
 
 
 def _jitter_rng(seed: int) -> np.random.Generator:
@@ -82,24 +109,42 @@ def _jitter_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng([seed, _JITTER_STREAM])
 
 
-def _row(mode: str, seed: int, metrics: RunMetrics) -> dict:
-    cases = metrics.cases or {}
+def _row(mode: str, seed: int, metrics: dict[str, Any] | None, record: dict[str, Any]) -> dict:
+    if metrics is None:  # the run failed (or was not run): it counts as a failure
+        reason = f"{record.get('status')}: {record.get('reason')}".rstrip(": ")
+        return {"mode": mode, "seed": seed, "success": False, "reason": reason} | dict.fromkeys(
+            (
+                "waypoints",
+                "skipped",
+                "reached",
+                "not_reached",
+                "unreachable",
+                "path_checks",
+                "collisions",
+                "time_s",
+                "plan_ms_median",
+                "classify_ms_median",
+                "xte_mean_m",
+            )
+        )
+    cases = metrics.get("cases") or {}
+    xte = metrics.get("xte_mean_m")
     return {
         "mode": mode,
         "seed": seed,
-        "success": metrics.success,
-        "reason": metrics.reason,
-        "waypoints": f"{metrics.waypoints_reached}/{metrics.waypoints_total}",
-        "skipped": metrics.waypoints_skipped,
+        "success": metrics["success"],
+        "reason": metrics["reason"],
+        "waypoints": f"{metrics['waypoints_reached']}/{metrics['waypoints_total']}",
+        "skipped": metrics["waypoints_skipped"],
         "reached": cases.get("reached", 0),
         "not_reached": cases.get("not_reached", 0),
         "unreachable": cases.get("unreachable", 0),
-        "path_checks": metrics.path_checks or 0,
-        "collisions": metrics.collisions,
-        "time_s": round(metrics.sim_time_s, 1),
-        "plan_ms_median": _ms(metrics.plan_time_median_s),
-        "classify_ms_median": _ms(metrics.classify_time_median_s),
-        "xte_mean_m": None if metrics.xte_mean_m is None else round(metrics.xte_mean_m, 3),
+        "path_checks": metrics.get("path_checks") or 0,
+        "collisions": metrics["collisions"],
+        "time_s": round(metrics["sim_time_s"], 1),
+        "plan_ms_median": _ms(metrics.get("plan_time_median_s")),
+        "classify_ms_median": _ms(metrics.get("classify_time_median_s")),
+        "xte_mean_m": None if xte is None else round(xte, 3),
     }
 
 
@@ -128,6 +173,11 @@ def _write_tables(
     atomic_write_text(out_dir / "table.md", "\n".join(lines) + "\n")
 
 
+def figure_writer(out_dir: Path, config: ScenarioConfig) -> FigureWriter | None:
+    """The sweep's observer factory: figures of seed 0's run, drawn into its run folder."""
+    return FigureWriter(FIGURE_PLANS, out_dir, config) if config.seed == 0 else None
+
+
 class FigureData(PlanKeeper):
     """What the figures need of a run: the first `limit` plans whole (clouds, trees), the route
     and the world's obstacles as built (scatter included)."""
@@ -140,36 +190,50 @@ class FigureData(PlanKeeper):
         self.obstacles = tuple(sim.world.obstacles)
 
 
-def _figures(
-    kept: FigureData, scenario: ScenarioConfig, folder: Path, out_dir: Path, mode: str
-) -> None:
+class FigureWriter(FigureData):
+    """FigureData that draws the figures into `out_dir` (FIGURES, as <name>.png) at the end of
+    the run, from the plans it kept and the driven track (x, y m per tick)."""
+
+    def __init__(self, limit: int, out_dir: Path, scenario: ScenarioConfig) -> None:
+        super().__init__(limit)
+        self.out_dir = Path(out_dir)
+        self.scenario = scenario
+        self.track: list[tuple[float, float]] = []
+
+    def on_tick(self, t, tick, truth, command, columns) -> None:
+        self.track.append((truth.x, truth.y))
+
+    def on_end(self, metrics) -> None:
+        _figures(self, self.scenario, np.array(self.track).reshape(-1, 2), self.out_dir)
+
+
+def _figures(kept: FigureData, scenario: ScenarioConfig, track: np.ndarray, out_dir: Path) -> None:
     plans = [plan for plan in kept.plans if plan.traversable is not None]
     if not plans:
         return
     _plot_plan(
         plans[0],
-        out_dir / f"{mode}_classified_cloud.png",
+        out_dir / "classified_cloud.png",
         "classified cloud and goal (Fig 8.9a)",
         tree=False,
     )
-    _plot_plan(plans[0], out_dir / f"{mode}_rrt_tree.png", "RRT tree and smoothed path (Fig 8.9c)")
+    _plot_plan(plans[0], out_dir / "rrt_tree.png", "RRT tree and smoothed path (Fig 8.9c)")
     detours = [p for p in plans if p.case == "reached" and _detour_ratio(p) > 1.1]
     if detours:
         _plot_plan(
             max(detours, key=_detour_ratio),
-            out_dir / f"{mode}_detour.png",
+            out_dir / "detour.png",
             "detour around an obstacle (Fig 8.10)",
         )
     replans = [p for p in plans if p.case == "not_reached"]
     if replans:
         _plot_plan(
             replans[0],
-            out_dir / f"{mode}_replan.png",
+            out_dir / "replan.png",
             "goal not reached: nearest node, then re-plan (Fig 8.11)",
         )
-    track = np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2))
     start = (scenario.start.x, scenario.start.y)
-    _plot_loop(kept, start, track, out_dir / f"{mode}_loop.png")
+    _plot_loop(kept, start, track, out_dir / "loop.png")
 
 
 def _detour_ratio(plan: PlanRecord) -> float:
@@ -214,12 +278,7 @@ def _plot_loop(
     figure = Figure(figsize=(8, 8), layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
-    for obstacle in kept.obstacles:
-        if obstacle.type == "tree":  # the crown, which the robot passes under, and the trunk
-            axes.add_patch(_circle((obstacle.x, obstacle.y), obstacle.extents[1] / 2, 0.12))
-            axes.add_patch(_circle((obstacle.x, obstacle.y), obstacle.footprint_radius, 0.8))
-        else:
-            axes.add_patch(_box(obstacle, axes))
+    draw_obstacles(axes, kept.obstacles)
     route = kept.route.waypoints
     axes.plot(
         *np.vstack([start, route]).T,
@@ -235,20 +294,3 @@ def _plot_loop(
     axes.legend(loc="upper right")
     axes.set_title("obstacle course: the driven loop")
     figure.savefig(out_path, dpi=110)
-
-
-def _circle(centre, radius, alpha):
-    from matplotlib.patches import Circle
-
-    return Circle(centre, radius, color="darkgreen", alpha=alpha, linewidth=0)
-
-
-def _box(obstacle, axes):
-    from matplotlib.patches import Rectangle
-    from matplotlib.transforms import Affine2D
-
-    length, width, _ = obstacle.extents
-    patch = Rectangle((-length / 2, -width / 2), length, width, color="sienna", alpha=0.7)
-    placement = Affine2D().rotate(obstacle.yaw).translate(obstacle.x, obstacle.y)
-    patch.set_transform(placement + axes.transData)
-    return patch

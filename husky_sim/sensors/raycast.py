@@ -75,6 +75,8 @@ class Raycaster:
         self.included = included  # bool (ngeom,), geoms present in the scene
         self.triangle_count = triangle_count
         # Worker threads of `map` (0: one per core this process may use).
+        if threads <= 0:  # a sweep worker runs one LiDAR thread per process (sweep_workers)
+            threads = int(os.environ.get("HUSKY_SIM_RAY_THREADS", "0") or 0)
         self.threads = threads if threads > 0 else len(os.sched_getaffinity(0))
         self._pool: ThreadPoolExecutor | None = None
         # Shapes met in closed form (planes, primitives), geometry ids after the meshes'.
