@@ -21,13 +21,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from husky_sim import __version__
-from husky_sim.cli.perception import add_perception_parsers
+from husky_sim.cli.perception import COLUMNS, add_perception_parsers
 from husky_sim.cli.plan import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_parser
 from husky_sim.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXPERIMENTS = ("controllers", "route", "campus", "obstacles")
-LIDAR_COLUMNS = (512, 1024, 2048)
 CONTROLLER_MODES = ("kinematic", "physics")
 OBSTACLE_MODES = ("stop_and_plan", "continuous")  # husky_sim.experiments.obstacles.MODES
 
@@ -81,9 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     scan = verbs.add_parser("scan", help="one LiDAR scan from a pose, saved as .npz + PNG preview")
     scan.add_argument("--world", required=True, help=WORLD_HELP)
     scan.add_argument("--pose", required=True, help="sensor base pose X,Y,YAW_DEG (local metres)")
-    scan.add_argument(
-        "--columns", type=int, default=1024, choices=LIDAR_COLUMNS, help="LiDAR columns"
-    )
+    scan.add_argument("--columns", type=int, default=1024, choices=COLUMNS, help="LiDAR columns")
     scan.add_argument("--out", default="scan.npz", help="output .npz (PNG preview beside it)")
     scan.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
 
@@ -189,26 +186,23 @@ def _add_sweep_parser(verbs: argparse._SubParsersAction) -> None:
     sweep.add_argument("--no-record", action="store_true", help="do not write run.rrd")
 
 
-def nonnegative_int(text: str) -> int:
-    """argparse type: an integer >= 0 (seeds)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
+def _integer_at_least(minimum: int, words: str):
+    """An argparse type: an integer >= minimum, else the error 'expected <words>, got ...'."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected {words}, got {text!r}")
+        return value
+
+    return parse
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (counts)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
+nonnegative_int = _integer_at_least(0, "a non-negative integer")  # seeds
+positive_int = _integer_at_least(1, "a positive integer")  # counts
 
 
 def _add_output_options(parser: argparse.ArgumentParser) -> None:
@@ -431,11 +425,9 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".npz":
         raise InputError(f"--out: expected a .npz file name, got {args.out!r}")
-    if args.columns not in LIDAR_COLUMNS:
-        raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
     import numpy as np
 
-    from husky_sim.recording.outputs import atomic_write_bytes
+    from husky_sim.recording.outputs import atomic_write_npz
     from husky_sim.recording.scan_plot import plot_scan_birdseye
     from husky_sim.sensors.lidar import Lidar, LidarConfig
     from husky_sim.sensors.raycast import Raycaster
@@ -448,11 +440,8 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
     lidar = Lidar(config, sim.model, sim.semantics, sensor_rng(args.seed, "lidar"), raycaster)
     cloud = lidar.sample(sim.data)
-    import io
-
-    buffer = io.BytesIO()
-    np.savez_compressed(
-        buffer,
+    atomic_write_npz(
+        out,
         points=cloud.points,
         sensor_position=cloud.sensor_position,
         sensor_rotation=cloud.sensor_rotation,
@@ -460,7 +449,6 @@ def _cmd_scan(args: argparse.Namespace) -> int:
         beams=cloud.beams,
         columns=cloud.columns,
     )
-    atomic_write_bytes(out, buffer.getvalue())
     preview = plot_scan_birdseye(
         cloud.points,
         out.with_suffix(".png"),

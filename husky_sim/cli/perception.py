@@ -112,8 +112,6 @@ def _dataset(args: argparse.Namespace) -> int:
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
     if args.seed < 0:
         raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
-    if args.columns not in COLUMNS:
-        raise InputError(f"--columns: expected 512, 1024 or 2048, got {args.columns}")
     if not 20.0 <= args.world_size <= 200.0:
         raise InputError(f"--world-size: expected 20 to 200 m, got {args.world_size:g}")
     if not 1.0 <= args.max_slope <= 89.0:
@@ -238,7 +236,7 @@ def _classify(args: argparse.Namespace) -> int:
     import numpy as np
 
     from husky_sim.perception.traversability import TraversabilityClassifier
-    from husky_sim.recording.outputs import atomic_write_bytes
+    from husky_sim.recording.outputs import atomic_write_npz
 
     if args.backend not in BACKENDS:
         raise InputError(f"--backend: expected one of {', '.join(BACKENDS)}, got {args.backend!r}")
@@ -261,18 +259,14 @@ def _classify(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         o3d.io.write_point_cloud(str(out), labelled)
     else:
-        import io
-
-        buffer = io.BytesIO()
-        np.savez_compressed(
-            buffer,
+        atomic_write_npz(
+            out,
             traversable_mask=result.traversable_mask,
             probabilities=result.probabilities,
             valid=result.valid,
             traversable_world=traversable,
             obstacle_world=obstacle,
         )
-        atomic_write_bytes(out, buffer.getvalue())
     print(
         f"{len(traversable)} traversable, {len(obstacle)} obstacle points, "
         f"{result.dropped} dropped (non-finite), {1000 * result.time_s:.1f} ms ({args.backend})"

@@ -25,7 +25,6 @@ and `manifest.json`: dataset seed, config, per-shard world seeds and counts, cla
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from collections.abc import Iterator
@@ -228,7 +227,7 @@ def _shard_summary(arrays: dict[str, np.ndarray]) -> dict[str, object]:
 def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool = True) -> dict:
     """Write one shard per world and `manifest.json` into `out_dir`; returns the manifest.
     progress: a bar of worlds done on a terminal's stderr (never in logs)."""
-    from husky_sim.recording.outputs import atomic_write_bytes, atomic_write_text
+    from husky_sim.recording.outputs import atomic_write_npz, atomic_write_text
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -240,10 +239,8 @@ def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool 
         progress_bar(seeds, desc="worlds", unit="world", enabled=progress)
     ):
         arrays = generate_world_scans(config, world_seed)
-        buffer = io.BytesIO()
-        np.savez_compressed(buffer, **arrays)
         name = f"world_{index:04d}.npz"
-        atomic_write_bytes(out_dir / name, buffer.getvalue())
+        atomic_write_npz(out_dir / name, **arrays)
         shards.append({"file": name, **_shard_summary(arrays)})
     points = sum(shard["points"] for shard in shards)
     traversable = sum(shard["traversable_points"] for shard in shards)

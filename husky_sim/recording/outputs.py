@@ -41,6 +41,15 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def atomic_write_npz(path: Path, **arrays: Any) -> None:
+    """Write `arrays` as a compressed .npz to `path` through a temporary file."""
+    import numpy as np
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
 def atomic_write_bytes(path: Path, payload: bytes) -> None:
     """Write `payload` to `path` through a temporary file in the same folder."""
     path.parent.mkdir(parents=True, exist_ok=True)
