@@ -72,8 +72,8 @@ class SkidSteerDrive:
         v = twist.v if math.isfinite(twist.v) else 0.0
         w = twist.w if math.isfinite(twist.w) else 0.0
         return Twist(
-            float(np.clip(v, -config.max_linear_speed, config.max_linear_speed)),
-            float(np.clip(w, -config.max_angular_speed, config.max_angular_speed)),
+            _clamp(v, config.max_linear_speed),
+            _clamp(w, config.max_angular_speed),
         )
 
     def wheel_speeds(self, twist: Twist) -> tuple[float, float]:
@@ -91,8 +91,14 @@ class SkidSteerDrive:
         dt = self.period_s
         dv = config.max_linear_acceleration * dt
         dw = config.max_angular_acceleration * dt
-        self._v += float(np.clip(target.v - self._v, -dv, dv))
-        self._w += float(np.clip(target.w - self._w, -dw, dw))
+        self._v += _clamp(target.v - self._v, dv)
+        self._w += _clamp(target.w - self._w, dw)
         left, right = self.wheel_speeds(Twist(self._v, self._w))
         data.ctrl[self._left] = left
         data.ctrl[self._right] = right
+
+
+def _clamp(value: float, limit: float) -> float:
+    """value within [-limit, limit]: the drive's per-tick clip on plain floats (np.clip on a
+    scalar cost more than the rest of the drive update)."""
+    return min(max(float(value), -limit), limit)
