@@ -33,6 +33,10 @@ class RunMetrics:
     (null when it scored none). plans ... classify_time_median_s, cases, skips, path_checks,
     paths_blocked, mode, classifier: the navigator's (null or empty for other policies).
     lidar_sweeps: LiDAR sweeps delivered to the policy. global_path_length_m: goto's road path.
+    false_skips ... min_clearance_m: a navigator run judged on the world's ground truth
+    (husky_sim.outcomes: skips that were free and reachable; the shortest collision-free route;
+    distance driven over it; mission time over it at top speed; the robot outline's smallest
+    distance to an obstacle footprint), null for other runs; each skip then carries `truth`.
     """
 
     scenario: str
@@ -65,6 +69,11 @@ class RunMetrics:
     mode: str | None = None
     classifier: str | None = None
     global_path_length_m: float | None = None
+    false_skips: int | None = None
+    shortest_path_m: float | None = None
+    path_length_ratio: float | None = None
+    time_ratio: float | None = None
+    min_clearance_m: float | None = None
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

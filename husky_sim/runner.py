@@ -438,7 +438,40 @@ class _Loop:
         values.update(outcome)
         if values.get("skips") is not None:
             values["skips"] = tuple(values["skips"])
+        route = getattr(self.policy, "route", None)
+        if scenario.navigator is not None and route is not None and "skips" in outcome:
+            values.update(self._judgement(scenario, values, route.waypoints))
         return RunMetrics(**values)
+
+    def _judgement(
+        self, scenario: ScenarioConfig, values: dict[str, Any], waypoints: np.ndarray
+    ) -> dict[str, Any]:
+        """A navigator run's skips, success and reason judged on the world's ground truth
+        (husky_sim.outcomes), with the benchmark figures."""
+        from husky_sim.outcomes import Footprint, judge
+        from husky_sim.sim.occupancy import model_occupancy, robot_footprint
+
+        sim = self.sim
+        static = mujoco.MjData(sim.model)  # the world's geoms where they were built
+        mujoco.mj_forward(sim.model, static)
+        occupancy = model_occupancy(sim.world, sim.model, static, sim.semantics)
+        footprint = Footprint(*robot_footprint(sim.model, static, sim.semantics, ROOT_BODY))
+        return judge(
+            occupancy,
+            waypoints,
+            (scenario.start.x, scenario.start.y),
+            trajectory_array(self.trajectory.rows),
+            values.get("skips") or (),
+            finished=self.ended_by_policy,
+            success=bool(values["success"]),
+            reason=str(values["reason"]),
+            reached=int(values.get("waypoints_reached") or 0),
+            distance_m=self.distance,
+            precision_m=scenario.mission.precision,
+            top_speed=scenario.controller.limits.v_max,
+            footprint=footprint,
+            mission_time_s=sim.time,
+        ).fields()
 
 
 def _done_reason(scenario: ScenarioConfig) -> str:

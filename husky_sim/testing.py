@@ -238,6 +238,7 @@ def describe(result: RunResult) -> str:
         lines.append(
             f"skipped:   waypoint {skip.get('waypoint')} at t = {skip.get('t')} s: "
             f"{skip.get('why')}"
+            + (f" (ground truth: {skip['truth'].replace('_', ' ')})" if "truth" in skip else "")
         )
     if metrics.collisions:
         classes = ", ".join(metrics.collision_classes)

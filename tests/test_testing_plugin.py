@@ -102,10 +102,13 @@ def test_the_readme_example_passes_and_a_failing_run_says_why(pytester, plugin_o
     )
     outcome.stdout.fnmatch_lines(
         [
-            "E*AssertionError: reached 1 of 2 waypoints (all 2 wanted): all waypoints reached",
+            "E*AssertionError: reached 1 of 2 waypoints (all 2 wanted): all reachable waypoints "
+            "reached: 1 of 2 waypoints reached, 1 skipped, 0 false skips "
+            "[[]waypoint 1: inside obstacle (goal inside an obstacle)[]]",
             "E*run:       obstacle_navigation (seed 0)",
             "E*waypoints: 1 of 2 reached",
-            "E*skipped:   waypoint 1 at t = 0.1 s: goal inside an obstacle",
+            "E*skipped:   waypoint 1 at t = 0.1 s: goal inside an obstacle "
+            "(ground truth: inside obstacle)",
             "E*outputs:   */runs/pytest/test_car.py/test_every_waypoint_is_reached/obstacle_*-0",
             "E*replay:    rerun */obstacle_navigation-0/run.rrd",
         ]
@@ -113,7 +116,7 @@ def test_the_readme_example_passes_and_a_failing_run_says_why(pytester, plugin_o
     outcome.stdout.fnmatch_lines(  # the report section every run adds to a failing test
         [
             "*Captured husky-sim run call*",
-            "obstacle_navigation seed 0: success (all waypoints reached) at t = 15.6 s, "
+            "obstacle_navigation seed 0: success (all reachable waypoints reached: *) at t = 15.6 s, "
             "1/2 waypoints, 1 skipped, outputs in */obstacle_navigation-0",
         ]
     )

@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from husky_sim import __version__
+from husky_sim.cli.course import add_course_parser
 from husky_sim.cli.perception import COLUMNS, add_perception_parsers
 from husky_sim.cli.plan import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_parser
 from husky_sim.errors import InputError
@@ -112,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     add_plan_parser(verbs)
+    add_course_parser(verbs)
     add_perception_parsers(verbs, _VERBS)
     _add_goto_parser(verbs)
 
@@ -261,6 +263,17 @@ def _report(result) -> int:
         print(
             f"waypoints       {metrics.waypoints_reached}/{metrics.waypoints_total} reached, "
             f"{metrics.waypoints_skipped} skipped"
+            + ("" if metrics.false_skips is None else f" ({metrics.false_skips} falsely)")
+        )
+    if metrics.path_length_ratio is not None:
+        print(
+            f"vs ground truth path {metrics.path_length_ratio:.2f}x the shortest "
+            f"({metrics.shortest_path_m:.1f} m), time {metrics.time_ratio:.2f}x"
+            + (
+                ""
+                if metrics.min_clearance_m is None
+                else f", min clearance {metrics.min_clearance_m:.2f} m"
+            )
         )
     if metrics.xte_mean_m is not None:
         print(f"cross-track     mean {metrics.xte_mean_m:.3f} m, max {metrics.xte_max_m:.3f} m")
@@ -571,7 +584,14 @@ _VERBS = {
     "plan": lambda args: _plan(args),
     "experiment": _cmd_experiment,
     "goto": lambda args: _goto(args),
+    "course": lambda args: _course(args),
 }
+
+
+def _course(args: argparse.Namespace) -> int:
+    from husky_sim.cli.course import cmd_course
+
+    return cmd_course(args)
 
 
 def _goto(args: argparse.Namespace) -> int:

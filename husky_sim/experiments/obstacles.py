@@ -77,7 +77,7 @@ def run_obstacles_experiment(
         rows.append(_row(mode, seed, metrics, record))
         skips += [
             f"- {mode}, seed {seed}: waypoint {skip['waypoint']} at {skip['t']:.0f} s, "
-            f"{skip['why']}"
+            f"{skip['why']}; ground truth: {skip.get('truth', 'not judged').replace('_', ' ')}"
             for skip in (metrics or {}).get("skips") or []
         ]
         if seed == 0 and metrics is not None:
@@ -116,6 +116,7 @@ def _row(mode: str, seed: int, metrics: dict[str, Any] | None, record: dict[str,
             (
                 "waypoints",
                 "skipped",
+                "false_skips",
                 "reached",
                 "not_reached",
                 "unreachable",
@@ -125,6 +126,8 @@ def _row(mode: str, seed: int, metrics: dict[str, Any] | None, record: dict[str,
                 "plan_ms_median",
                 "classify_ms_median",
                 "xte_mean_m",
+                "path_ratio",
+                "min_clearance_m",
             )
         )
     cases = metrics.get("cases") or {}
@@ -136,6 +139,7 @@ def _row(mode: str, seed: int, metrics: dict[str, Any] | None, record: dict[str,
         "reason": metrics["reason"],
         "waypoints": f"{metrics['waypoints_reached']}/{metrics['waypoints_total']}",
         "skipped": metrics["waypoints_skipped"],
+        "false_skips": metrics.get("false_skips"),
         "reached": cases.get("reached", 0),
         "not_reached": cases.get("not_reached", 0),
         "unreachable": cases.get("unreachable", 0),
@@ -145,7 +149,13 @@ def _row(mode: str, seed: int, metrics: dict[str, Any] | None, record: dict[str,
         "plan_ms_median": _ms(metrics.get("plan_time_median_s")),
         "classify_ms_median": _ms(metrics.get("classify_time_median_s")),
         "xte_mean_m": None if xte is None else round(xte, 3),
+        "path_ratio": _round(metrics.get("path_length_ratio"), 2),
+        "min_clearance_m": _round(metrics.get("min_clearance_m"), 2),
     }
+
+
+def _round(value: float | None, digits: int) -> float | None:
+    return None if value is None else round(value, digits)
 
 
 def _ms(seconds: float | None) -> float | None:
@@ -160,8 +170,8 @@ def _write_tables(
     lines = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
     lines += ["| " + " | ".join(str(row[name]) for name in names) + " |" for row in rows]
     lines.append(
-        "| thesis (Gazebo, stop and plan) | - | yes | completed | 12/12 | - | - | - | - | - | 0 "
-        "| - | - | 1300 (classify + plan) | - |"
+        "| thesis (Gazebo, stop and plan) | - | yes | completed | 12/12 | - | - | - | - | - | - "
+        "| 0 | - | - | 1300 (classify + plan) | - | - | - |"
     )
     lines.append("")
     lines += [
