@@ -116,7 +116,8 @@ def test_the_readme_example_passes_and_a_failing_run_says_why(pytester, plugin_o
     outcome.stdout.fnmatch_lines(  # the report section every run adds to a failing test
         [
             "*Captured husky-sim run call*",
-            "obstacle_navigation seed 0: success (all reachable waypoints reached: *) at t = 15.6 s, "
+            "obstacle_navigation seed 0: success (all reachable waypoints reached: *) "
+            "at t = 15.6 s, "
             "1/2 waypoints, 1 skipped, outputs in */obstacle_navigation-0",
         ]
     )
