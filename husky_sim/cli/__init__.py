@@ -27,9 +27,10 @@ from husky_sim.cli.plan import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_
 from husky_sim.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
-EXPERIMENTS = ("controllers", "route", "campus", "obstacles")
+EXPERIMENTS = ("controllers", "route", "campus", "obstacles", "courses")
 CONTROLLER_MODES = ("kinematic", "physics")
 OBSTACLE_MODES = ("stop_and_plan", "continuous")  # husky_sim.experiments.obstacles.MODES
+COURSE_DIFFICULTIES = ("easy", "medium", "hard")  # husky_sim.courses.config
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,20 +97,36 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument(
         "--modes",
         help="controllers: kinematic,physics (default both); "
-        "obstacles: stop_and_plan,continuous (default both)",
+        "obstacles, courses: stop_and_plan,continuous (default both)",
     )
     experiment.add_argument(
         "--scenario",
-        help="obstacles: a navigator scenario, name or path (default obstacle_navigation)",
+        help="obstacles, courses: a navigator scenario, name or path (default "
+        "obstacle_navigation, course_navigation)",
     )
     experiment.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
     experiment.add_argument(
-        "--seeds", type=positive_int, default=1, help="obstacles: seeded variants"
+        "--seeds",
+        type=positive_int,
+        help="obstacles: seeded variants (default 1); courses: how many courses (default 50)",
+    )
+    experiment.add_argument(
+        "--first-seed",
+        type=nonnegative_int,
+        default=0,
+        help="courses: the first course seed (default 0: the published courses 0-49)",
+    )
+    experiment.add_argument(
+        "--difficulty",
+        choices=COURSE_DIFFICULTIES,
+        default="medium",
+        help="courses: easy, medium or hard (default medium)",
     )
     experiment.add_argument(
         "--jobs",
         type=positive_int,
-        help="obstacles: worker processes (default: the cores this may use; 1: in this process)",
+        help="obstacles, courses: worker processes (default: the cores this may use; 1: in "
+        "this process)",
     )
 
     add_plan_parser(verbs)
@@ -520,12 +537,29 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
         scenario = scenario or SCENARIO
         metrics = run_obstacles_experiment(
-            out, seeds=args.seeds, modes=modes, scenario=scenario, jobs=args.jobs
+            out, seeds=args.seeds or 1, modes=modes, scenario=scenario, jobs=args.jobs
         )
         # The bar: >= 95 % success in every mode, no collision in any run.
         passed = min(metrics["success_rate"].values()) >= 0.95 and not any(
             row["collisions"] for row in metrics["rows"]
         )
+    elif args.name == "courses":
+        from husky_sim.resources import resolve_scenario
+
+        modes = _modes(args.modes, OBSTACLE_MODES)
+        from husky_sim.experiments.courses import SCENARIO, run_courses_experiment
+
+        scenario = resolve_scenario(args.scenario, "--scenario") if args.scenario else SCENARIO
+        metrics = run_courses_experiment(
+            out,
+            courses=args.seeds or 50,
+            first_seed=args.first_seed,
+            difficulty=args.difficulty,
+            modes=modes,
+            scenario=scenario,
+            jobs=args.jobs,
+        )
+        passed = metrics["passed"]
     else:
         from husky_sim.experiments.campus import run_campus_experiment
 
