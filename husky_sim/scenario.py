@@ -11,6 +11,7 @@ from pathlib import Path
 from husky_sim.config import constrained, from_mapping, load_yaml
 from husky_sim.control.controllers import ControllerConfig
 from husky_sim.control.heading import HeadingConfig
+from husky_sim.courses.config import CourseConfig
 from husky_sim.errors import InputError
 from husky_sim.navigation.mission_config import MissionConfig, NavigatorConfig
 from husky_sim.resources import worlds_dir
@@ -45,6 +46,9 @@ class ScenarioConfig:
     controller: ControllerConfig = ControllerConfig()
     heading: HeadingConfig = HeadingConfig()
     sensors: SensorsConfig = SensorsConfig()
+    # A procedural course (husky_sim.courses): its world, start and route replace the three.
+    course: CourseConfig | None = None
+    duration_from_course: bool = False  # set by the loader: `duration` is the course's
     base_dir: str = ""  # folder relative paths (route CSVs) resolve against; set by the loader
 
     def __post_init__(self) -> None:
@@ -84,9 +88,14 @@ def load_scenario(path: str | Path) -> ScenarioConfig:
 def scenario_from_mapping(
     mapping: dict, source: str = "", base_dir: Path | None = None
 ) -> ScenarioConfig:
-    """Build a ScenarioConfig; a `world:` string is a world YAML path relative to base_dir."""
+    """Build a ScenarioConfig; a `world:` string is a world YAML path relative to base_dir; a
+    `course:` section generates the world, start and route (husky_sim.courses.scenario)."""
     mapping = dict(mapping)
     base_dir = base_dir or Path.cwd()
+    if mapping.get("course") is not None:
+        from husky_sim.courses.scenario import expand_course_section
+
+        mapping = expand_course_section(mapping, source)
     world_value = mapping.get("world")
     if isinstance(world_value, str):
         world_path = Path(world_value)

@@ -321,7 +321,7 @@ def test_version(capsys):
         ("train", "{bce,focal}"),
         ("scan", "{512,1024,2048}"),
         ("dataset", "{512,1024,2048}"),
-        ("experiment", "{controllers,route,campus,obstacles}"),
+        ("experiment", "{controllers,route,campus,obstacles,courses}"),
     ],
 )
 def test_help_lists_fixed_value_sets(capsys, verb, listed):

@@ -301,7 +301,11 @@ def model_occupancy(
         grid_x, grid_y = np.meshgrid(x_centres[columns], y_centres[rows])
         points = np.column_stack([grid_x.ravel(), grid_y.ravel()])
         low, high = vertical_interval(model, data, int(geom_id), points)
-        ground = np.array([world.ground_height(x, y) for x, y in points])
+        ground = (
+            np.zeros(len(points))
+            if world.heights is None
+            else world.heights.height_at(points[:, 0], points[:, 1])
+        )
         hit = (low <= high) & (high >= ground + _GROUND_LEVEL_M) & (low <= ground + top)
         block = occupied[rows[0] : rows[-1] + 1, columns[0] : columns[-1] + 1]
         block |= hit.reshape(block.shape)
