@@ -118,3 +118,62 @@ def test_fused_heading_ignores_fix_mode_jumps_and_single_outliers() -> None:
         yaw = heading.update(t, x, y, None, 0.0, position_std=std)
         worst = max(worst, abs(wrap_angle(yaw)))
     assert worst < math.radians(3.0)
+
+
+def _turns_on_the_spot(rng: np.random.Generator, reversals: int):
+    """Turning on the spot at +-0.35 rad/s, reversed `reversals` times after 1.5-3.5 s each
+    (the rate slews at 3.5 rad/s^2): per IMU sample at 100 Hz (stamp s, true yaw rad, gyro rate
+    rad/s with 0.06 deg/s white noise); the true yaw integrated on a 0.1 ms grid."""
+    switches = np.cumsum(rng.uniform(1.5, 3.5, reversals))
+    end, fine = float(switches[-1]) + 2.0, 1e-4
+    yaw, rate, samples = 0.0, 0.0, []
+    for step in range(int(round(end / fine)) + 1):
+        t = step * fine
+        if step % 100 == 0:
+            samples.append((t, yaw, rate + math.radians(0.06) * rng.standard_normal()))
+        target = 0.35 if int(np.searchsorted(switches, t)) % 2 == 0 else -0.35
+        new_rate = rate + min(max(target - rate, -3.5 * fine), 3.5 * fine)
+        yaw += 0.5 * (rate + new_rate) * fine
+        rate = new_rate
+    return samples
+
+
+def test_fused_heading_integrates_every_gyro_sample_through_turn_reversals() -> None:
+    """Ten reversals of a turn on the spot, fixes at 10 Hz on the spot (no course to correct
+    with): integrating the gyro only at the fixes (the latest rate held back over 0.1 s) leaves
+    more than 0.7 deg; every sample at 100 Hz (trapezoidal) less than 0.15 deg."""
+    samples = _turns_on_the_spot(np.random.default_rng(5), reversals=10)
+    fix_only, every_sample = FusedHeading(HeadingConfig()), FusedHeading(HeadingConfig())
+    rng = np.random.default_rng(6)
+    worst_fix_only = worst_every_sample = 0.0
+    for index, (t, true_yaw, rate) in enumerate(samples):
+        every_sample.predict(t, None, rate)
+        if index % 10 == 0:  # a fix, 1 cm noise, at the sample's stamp
+            x, y = 0.01 * rng.standard_normal(2)
+            fix_only.update(t, x, y, None, rate, position_std=0.01)
+            every_sample.update(t, x, y, None, rate, position_std=0.01)
+            worst_fix_only = max(worst_fix_only, abs(wrap_angle(fix_only.yaw - true_yaw)))
+            worst_every_sample = max(
+                worst_every_sample, abs(wrap_angle(every_sample.yaw - true_yaw))
+            )
+    assert math.radians(0.7) < worst_fix_only
+    assert worst_every_sample < math.radians(0.15)
+    assert worst_every_sample < 0.2 * worst_fix_only
+
+
+def test_imu_samples_move_the_imu_heading_but_not_the_gnss_course() -> None:
+    imu, gnss = ImuHeading(initial_yaw=0.3), GnssHeading(initial_yaw=0.3)
+    assert imu.predict(0.01, 0.5, 0.2) == pytest.approx(0.5)
+    assert imu.predict(0.02, None, 0.2) == pytest.approx(0.5)
+    assert gnss.predict(0.01, 0.5, 0.2) == 0.3
+
+
+def test_a_late_fix_does_not_turn_the_fused_clock_back() -> None:
+    """A fix stamped before the last IMU sample (GNSS latency) must not make the next sample
+    integrate the same interval twice."""
+    heading = FusedHeading(HeadingConfig(), initial_yaw=0.0)
+    heading.predict(0.0, None, 1.0)
+    heading.predict(0.1, None, 1.0)
+    heading.update(0.05, 0.0, 0.0, None, 1.0)  # stamped 0.05 s, arrived after the 0.1 s sample
+    heading.predict(0.2, None, 1.0)
+    assert heading.yaw == pytest.approx(0.2, abs=1e-9)

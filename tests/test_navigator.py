@@ -157,7 +157,10 @@ def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path)
     stalled_s = float(why.split(" closer in ")[1].split(" s")[0])
     assert 20.0 <= stalled_s < 25.0  # the first plan after the 20 s timeout
     assert skips[0].data["t"] == round(skips[0].t, 2)
-    assert [dict(skip) for skip in metrics.skips] == [skips[0].data]
+    # metrics.json keeps the navigator's record and adds the ground truth's verdict on it.
+    judged = dict(metrics.skips[0])
+    assert judged.pop("truth") == "unreachable" and judged.pop("false") is False
+    assert [judged] == [skips[0].data]
     states = [event.text for event in result.events if event.kind == "state"]
     assert f"navigator: plan skipped waypoint 1: {why}" in states
 

@@ -259,7 +259,13 @@ def test_a_goal_inside_an_obstacle_is_skipped():
     skips = run.of("skip")
     assert len(skips) == 1 and skips[0].data["why"] == "goal inside an obstacle"
     assert skips[0].data["waypoint"] == 1 and skips[0].text == "waypoint 1: goal inside an obstacle"
-    assert run.of("plan")[0].data.case == "unreachable"
+    # From 8 m the robot first drives to the clear point nearest the goal (goal_check), and
+    # judges the goal inside the box only from within goal_check_distance_m (4 m).
+    plans = [event.data for event in run.of("plan") if event.data.waypoint == 0]
+    assert plans[0].case == "not_reached" and plans[-1].case == "unreachable"
+    judged_from = math.hypot(plans[-1].start[0] - 8.0, plans[-1].start[1])
+    assert judged_from <= 4.0
+    assert skips[0].t == pytest.approx(plans[-1].t)
     assert any(
         event.text == "navigator: plan skipped waypoint 1: goal inside an obstacle"
         for event in run.of("state")

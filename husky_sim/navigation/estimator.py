@@ -5,8 +5,10 @@ receives, in the order they arrive, and hands `estimate` to the policy every tic
 
 The position is the latest valid fix moved from the antenna to the body centre through the
 estimated heading; the heading comes from the configured estimator (husky_sim.control.heading:
-GNSS course, IMU yaw, or both fused), updated at each fix with the latest IMU reading. Frames:
-local ENU metres, yaw counter-clockwise from east (rad); the lever arm is in the base frame.
+GNSS course, IMU yaw, or both fused). Every IMU sample moves the heading on (`predict`: the
+fused filter integrates its gyro rate, `imu` takes its yaw) and the lever arm with it; every fix
+corrects the heading with its course (`update`) and sets the position. Frames: local ENU metres,
+yaw counter-clockwise from east (rad); the lever arm is in the base frame.
 """
 
 from __future__ import annotations
@@ -29,8 +31,12 @@ class PoseEstimator:
         initial_yaw: float = 0.0,
     ) -> None:
         self._heading = make_heading_estimator(heading, initial_yaw=initial_yaw)
+        # Only the `imu` source reads the IMU's yaw: the others are spared its Euler angles at
+        # every sample.
+        self._reads_imu_yaw = heading.source == "imu"
         self._arm_x, self._arm_y = float(lever_arm[0]), float(lever_arm[1])
         self._imu: Any = None
+        self._antenna: tuple[float, float] = (math.nan, math.nan)  # the latest valid fix, m
         self.estimate = Estimate(yaw=initial_yaw)
 
     def on_measurement(self, name: str, measurement: Any) -> None:
@@ -38,7 +44,16 @@ class PoseEstimator:
         if name == "gnss":
             self.on_fix(measurement)
         elif name == "imu":
-            self._imu = measurement
+            self.on_imu(measurement)
+
+    def on_imu(self, reading: Any) -> None:
+        """An ImuReading (stamp s, angular_velocity rad/s site frame, orientation): the heading
+        moves on to its stamp, and the body position (from the same fix) with it."""
+        self._imu = reading
+        imu_yaw = float(reading.roll_pitch_yaw()[2]) if self._reads_imu_yaw else None
+        yaw = self._heading.predict(reading.stamp, imu_yaw, float(reading.angular_velocity[2]))
+        if yaw != self.estimate.yaw:
+            self._set(yaw, self.estimate.fix_time)
 
     def on_fix(self, fix: Any) -> None:
         """A NavSatFix: update the heading and move the fix to the body centre. A fix without a
@@ -54,10 +69,16 @@ class PoseEstimator:
         covariance = fix.position_covariance
         horizontal_std = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
         yaw = self._heading.update(fix.stamp, fix.x, fix.y, imu_yaw, imu_rate, horizontal_std)
+        self._antenna = (fix.x, fix.y)
+        self._set(yaw, fix.stamp)
+
+    def _set(self, yaw: float, fix_time: float) -> None:
+        """The estimate for heading `yaw` (rad) and the latest fix (stamped fix_time s)."""
         cos, sin = math.cos(yaw), math.sin(yaw)
+        x, y = self._antenna  # NaN before the first fix: the estimate stays invalid
         self.estimate = Estimate(
-            x=fix.x - (cos * self._arm_x - sin * self._arm_y),
-            y=fix.y - (sin * self._arm_x + cos * self._arm_y),
+            x=x - (cos * self._arm_x - sin * self._arm_y),
+            y=y - (sin * self._arm_x + cos * self._arm_y),
             yaw=yaw,
-            fix_time=fix.stamp,
+            fix_time=fix_time,
         )

@@ -56,6 +56,10 @@ class NavigatorConfig:
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
     # A waypoint not 1 m closer (navigator.STALL_M) for this long is skipped too.
     stall_timeout_s: float = constrained(120.0, positive=True)
+    # A goal in the obstacle margin of the cloud map is judged inside an obstacle only when seen
+    # from at most this far (m); from farther the robot drives to the clear point nearest it and
+    # looks again (husky_sim.navigation.goal_check).
+    goal_check_distance_m: float = constrained(4.0, positive=True)
     # From the escape_after-th plan without progress on, a not-reached plan heads for the tree
     # node nearest the goal among those at least escape_distance_m away: out of a pocket
     # (a wall between robot and goal hides the ground behind it, so the node nearest the goal
@@ -73,6 +77,24 @@ class NavigatorConfig:
     escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode
+    # Continuous mode: a path being followed is blocked when an obstacle point comes this much
+    # nearer to it than rrt.robot_radius (the plan kept them farther): tolerance for the few
+    # centimetres a surface's points move from sweep to sweep.
+    block_tolerance_m: float = constrained(0.1, nonnegative=True)
+    # ... and only the path's next block_horizon_m count: farther on, the robot sees the
+    # obstacles sparsely and from one side, and re-checks every replan_period_s as it nears them.
+    block_horizon_m: float = constrained(3.0, positive=True)
+    # Continuous mode: a robot not STALL_M (1 m) closer to its waypoint for this long follows
+    # each plan to its end unrevised, as stop_and_plan (navigator.NavigatorPolicy._stuck).
+    commit_after_s: float = constrained(30.0, positive=True)
+    # Continuous mode keeps to the side of the line robot -> goal that its detour takes: a plan
+    # passing on the other side is adopted only when it is side_switch_gain shorter to the goal
+    # (local_paths.cost_to_goal) than the first of up to side_tries more plans on this side, or
+    # than the path being followed when that is still clear. A fresh random tree at every
+    # re-plan otherwise turns the robot between a west and an east detour. 0 tries: no
+    # hysteresis.
+    side_switch_gain: float = constrained(0.25, min=0.0, max=1.0)
+    side_tries: int = constrained(3, min=0)
     # Cast the LiDAR only for the sweeps the navigator reads (and the recording logs): the
     # same sweeps at the same times, 10-20x fewer casts; false casts every sweep at its rate.
     lidar_on_demand: bool = constrained(True)

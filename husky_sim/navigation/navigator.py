@@ -15,7 +15,10 @@ simulated clock advances by `planning_time_s`, a fixed figure so that runs stay 
 reproducible, while the real compute time is measured and reported) and `continuous` (while
 driving, every `replan_period_s` the latest sweep is classified and the path ahead checked on it:
 a blocked path is re-planned at once, a clear path to the goal kept, a clear path to the nearest
-node replaced by a plan that gets closer; see `NavigatorPolicy._revise`).
+node replaced by a plan that gets closer; see `NavigatorPolicy._revise`). Continuous mode keeps
+to the side of the line robot -> goal its detour takes (`NavigatorPolicy._keep_side`), blocks a
+path only for obstacles on its next metres (`_ahead_clear`), and commits to its plans as
+stop_and_plan does while it gets no closer (`_stuck`).
 
 A pure policy (husky_sim.policy): time from `Observation.t`, the sweep from
 `Observation.latest["lidar"]`, the mount from `PolicyContext.geometry.lidar`; state changes,
@@ -36,7 +39,8 @@ import numpy as np
 from husky_sim.control.controllers import tracking_errors
 from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
-from husky_sim.navigation.local_paths import local_path
+from husky_sim.navigation.goal_check import APPROACH, SUBSTITUTE, choose_goal
+from husky_sim.navigation.local_paths import cost_to_goal, cut_at, local_path, path_side
 from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.navigation.sweep_perception import Perception, SweepPerception
@@ -55,6 +59,14 @@ REVISE_AFTER_M = 0.5
 # A waypoint the robot has not come this much closer to within stall_timeout_s is skipped: in
 # continuous mode the periodic plans, which do not count as attempts, can keep it circling.
 STALL_M = 1.0
+# A path passes on one side of the line robot -> goal when it strays this far from it (m): a
+# detour around the smallest obstacle, a rock, strays at least the robot's radius plus its own.
+SIDE_MIN_M = 0.5
+# Continuous mode replaces a clear not-reached path by a plan that reaches the goal when that
+# costs at most this many times the old path's lower bound (its length plus the straight line
+# on): a whole path is worth some length, a long way round is not (seed 7 of the course left a
+# narrow gap south for a 24 m detour west, and never came back).
+REACHED_SLACK = 1.3
 
 
 class State(Enum):
@@ -87,11 +99,14 @@ class PlanRecord:
 
 @dataclass
 class _Progress:
+    """One visit of a waypoint: from the first plan toward it until it is reached or skipped."""
+
     waypoint: int = -1
     attempts: int = 0
     best_distance: float = math.inf
     stall_distance: float = math.inf  # the distance STALL_M closer than which ...
     stall_since: float = 0.0  # ... the robot has not come since this time
+    side: int = 0  # continuous mode: the side (+1 left, -1 right) its detour takes, 0 none yet
 
 
 class NavigatorPolicy(WaypointPolicy):
@@ -127,6 +142,8 @@ class NavigatorPolicy(WaypointPolicy):
         self._escaping = False  # ... from inside an obstacle's margin
         self.checks = 0  # continuous mode: clear-path checks of a kept path
         self.blocked = 0  # ... and the ones that found it blocked
+        self.side_plans = 0  # ... extra plans for a path on the side being taken
+        self.side_switches = 0  # ... paths adopted on the other side of a detour
         self._next_replan = 0.0
         lidar = scenario.sensors.lidar
         self._sweep_age_s = 1.0 / lidar.rate_hz + lidar.latency_s + 1e-6  # a fresh sweep's
@@ -216,9 +233,17 @@ class NavigatorPolicy(WaypointPolicy):
         reaches the goal is kept (no re-plan: the robot does not weave between random trees).
         A clear path to the nearest node is replaced only by a plan that ends closer to the
         goal (by PROGRESS_M or more); these periodic plans never count toward max_attempts.
+        A robot that has not come STALL_M closer for stall_timeout_s plans at once (and skips);
+        one that has not for commit_after_s drives its paths to their ends unrevised, as
+        stop_and_plan does (`_stuck`), until it has.
         """
         self._next_replan = self._now + self.config.replan_period_s
-        if not self._ahead_clear(pose):
+        progress = self._visit(pose)
+        if self._now - progress.stall_since > self.config.stall_timeout_s:
+            self._plan(pose, periodic=True)
+        elif self._stuck():
+            return
+        elif not self._ahead_clear(pose):
             self.blocked += 1
             self._emit("note", f"navigator: path ahead blocked at t={self._now:.1f} s")
             self._plan(pose, periodic=True)
@@ -227,15 +252,52 @@ class NavigatorPolicy(WaypointPolicy):
             if moved >= REVISE_AFTER_M:
                 self._plan(pose, periodic=True, only_if_closer=True)
 
+    def _visit(self, pose: Pose2D) -> _Progress:
+        """The current waypoint's visit (a fresh one for a new waypoint), its stall clock
+        restarted when the robot at `pose` is STALL_M closer than when it last was."""
+        index, goal = self.tracker.target_index, self.tracker.target
+        progress = self._progress
+        if progress.waypoint != index:
+            self._progress = progress = _Progress(waypoint=index, stall_since=self._now)
+        distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+        if distance < progress.stall_distance - STALL_M:
+            progress.stall_distance, progress.stall_since = distance, self._now
+        return progress
+
+    def _stuck(self) -> bool:
+        """Continuous mode: the robot has not come STALL_M closer for commit_after_s. Fresh
+        trees every replan_period_s from where it stands then only turn it to and fro between
+        gaps it cannot tell apart (a narrow one seen open and shut from sweep to sweep): it
+        commits to each plan instead, at most max_unreached_path_m of a not-reached one, and
+        its plans count toward max_attempts (escape_after, skips) as stop_and_plan's do."""
+        stalled_s = self._now - self._progress.stall_since
+        return self.config.mode == "continuous" and stalled_s > self.config.commit_after_s
+
     def _ahead_clear(self, pose: Pose2D) -> bool:
-        """Whether the rest of the local path, from the robot, is valid on the latest cloud."""
+        """Whether the next block_horizon_m of the local path, from the robot, is still clear on
+        the latest cloud: no obstacle point within rrt.robot_radius less block_tolerance_m of
+        it (within robot_radius of the robot, none nearer than the robot itself is, if less).
+
+        Only obstacles block a path: ground it was planned over and no longer sees (behind what
+        the robot drives round, in the blind zone) was seen before. The tolerance keeps a path
+        that grazes the planner's margin from being blocked by perception jitter of a few cm
+        (three of four blocks on the obstacle course); the horizon keeps what is seen from afar,
+        sparsely and from one side, from turning the robot away before it is seen up close."""
         self.checks += 1
-        perception = self.perception.perceive(self.cloud, pose)
+        cloud_map = self.perception.perceive(self.cloud, pose).cloud_map
         local = self.local
-        ahead = np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]])
-        cloud_map = perception.cloud_map
-        rule = cloud_map.start_rule(ahead[0])
-        return bool(cloud_map.segments_valid(ahead[:-1], ahead[1:], rule).all())
+        ahead = cut_at(
+            np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]]),
+            self.config.block_horizon_m,
+        )
+        pieces = zip(ahead[:-1], ahead[1:], strict=True)
+        samples = np.vstack([ahead[:1]] + [cloud_map.segment_samples(a, b) for a, b in pieces])
+        clearance = cloud_map.clearance(samples)
+        radius = self.config.rrt.robot_radius
+        limit = radius - self.config.block_tolerance_m
+        near = np.hypot(samples[:, 0] - pose.x, samples[:, 1] - pose.y) < radius
+        allowed = np.where(near, min(limit, float(clearance[0])), limit)
+        return bool(np.all(clearance >= allowed))
 
     def _plan(self, pose: Pose2D, periodic: bool = False, only_if_closer: bool = False) -> None:
         """Classify + plan toward the current waypoint; set the local path or skip the waypoint.
@@ -245,17 +307,17 @@ class NavigatorPolicy(WaypointPolicy):
         """
         index = self.tracker.target_index
         goal = self.tracker.target
-        progress = self._progress
-        if progress.waypoint != index:
-            self._progress = progress = _Progress(waypoint=index)
+        progress = self._visit(pose)
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
-        if distance < progress.stall_distance - STALL_M:
-            progress.stall_distance, progress.stall_since = distance, self._now
         if not periodic:
             if distance < progress.best_distance - PROGRESS_M:
                 progress.best_distance, progress.attempts = distance, 0
             progress.attempts += 1
-        record = self._run_planner(pose, goal, index, self.perception.perceive(self.cloud, pose))
+        perception = self.perception.perceive(self.cloud, pose)
+        record = self._run_planner(pose, goal, index, perception)
+        if self.config.mode == "continuous" and not only_if_closer:
+            record = self._keep_side(record, pose, goal, index, perception)
+        side = path_side(record.path, (pose.x, pose.y), goal, SIDE_MIN_M)
         if record.case == "reached":
             progress.attempts = 0  # a whole path to the goal is progress
         # The clouds and the tree travel with the event only: observers keep what they need.
@@ -267,11 +329,8 @@ class NavigatorPolicy(WaypointPolicy):
         self._next_replan = self._now + self.config.replan_period_s
         stalled_s = self._now - progress.stall_since
         stalled = stalled_s > self.config.stall_timeout_s
-        if only_if_closer and record.case == "not_reached" and not stalled:
-            ends = [self.local.waypoints[-1], record.path[-1]]
-            old, new = (math.hypot(end[0] - goal[0], end[1] - goal[1]) for end in ends)
-            if new > old - PROGRESS_M:
-                return  # no better than the path being followed
+        if only_if_closer and not stalled and not self._better(record, side, pose, goal):
+            return  # no better than the path being followed
         if record.case == "unreachable":
             why = "goal inside an obstacle"
         elif len(record.path) < 2:
@@ -294,12 +353,72 @@ class NavigatorPolicy(WaypointPolicy):
         self._local_for = index
         self._local_case = record.case
         self._local_from = (pose.x, pose.y)
+        if self.config.mode == "continuous" and side != 0:
+            self.side_switches += progress.side == -side
+            progress.side = side
         self._escaping = record.start_clearance < self.config.rrt.robot_radius
         if self.config.mode == "stop_and_plan":
             self._resume_at = self._now + self.config.planning_time_s
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
         else:
             self._set_state(State.FOLLOW, f"waypoint {index + 1} ({record.case})")
+
+    def _better(self, record: PlanRecord, side: int, pose: Pose2D, goal) -> bool:
+        """Continuous mode: whether a new plan should replace the clear not-reached path being
+        followed (the path is kept while it stays clear: hysteresis). Compared by cost to the
+        goal (local_paths.cost_to_goal, the rest of the path from the robot for the old one): a
+        plan that reaches the goal must cost at most REACHED_SLACK times the old path's (whose
+        cost is a lower bound); a not-reached one must end PROGRESS_M closer to the goal; one on
+        the other side of the detour must also be side_switch_gain cheaper."""
+        local = self.local
+        if record.case == "unreachable" or len(record.path) < 2:
+            return True  # skipped in _plan
+        ahead = np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]])
+        old_cost, new_cost = cost_to_goal(ahead, goal), cost_to_goal(record.path, goal)
+        if record.case == "reached":
+            if new_cost > REACHED_SLACK * old_cost:
+                return False
+        else:
+            ends = [local.waypoints[-1], record.path[-1]]
+            old, new = (math.hypot(end[0] - goal[0], end[1] - goal[1]) for end in ends)
+            if new > old - PROGRESS_M:
+                return False
+        if self.config.side_tries == 0 or side * self._progress.side >= 0:
+            return True
+        return new_cost < (1.0 - self.config.side_switch_gain) * old_cost
+
+    def _keep_side(
+        self,
+        record: PlanRecord,
+        pose: Pose2D,
+        goal: tuple[float, float],
+        index: int,
+        perception: Perception,
+    ) -> PlanRecord:
+        """A plan on the side of the line robot -> goal the visit's detour takes, in place of
+        `record` when that passes on the other side: the first of up to side_tries plans (their
+        own random streams, the same sweep) on this side, unless `record` is side_switch_gain
+        shorter to the goal. Their compute time is the returned record's."""
+        config, committed = self.config, self._progress.side
+        start = (pose.x, pose.y)
+        if not config.side_tries or not committed or record.case == "unreachable":
+            return record
+        if path_side(record.path, start, goal, SIDE_MIN_M) != -committed:
+            return record
+        spent = record.plan_time_s
+        for attempt in range(1, config.side_tries + 1):
+            self.side_plans += 1
+            other = self._run_planner(pose, goal, index, perception, attempt)
+            spent += other.plan_time_s
+            if (
+                len(other.path) >= 2
+                and path_side(other.path, start, goal, SIDE_MIN_M) != -committed
+            ):
+                shorter = 1.0 - config.side_switch_gain
+                if cost_to_goal(record.path, goal) >= shorter * cost_to_goal(other.path, goal):
+                    record = other
+                break
+        return dataclasses.replace(record, plan_time_s=spent)
 
     def _skip(self, index: int, why: str) -> None:
         self.tracker.target_index += 1
@@ -310,17 +429,41 @@ class NavigatorPolicy(WaypointPolicy):
         self._set_state(State.PLAN, f"skipped waypoint {index + 1}: {why}")
 
     def _run_planner(
-        self, pose: Pose2D, goal: tuple[float, float], index: int, perception: Perception
+        self,
+        pose: Pose2D,
+        goal: tuple[float, float],
+        index: int,
+        perception: Perception,
+        attempt: int = 0,
     ) -> PlanRecord:
+        """One plan; attempt > 0: another random tree for the same plan (`_keep_side`)."""
         config = self.config
         cloud_map = perception.cloud_map
         start = (pose.x, pose.y)
         began = time.perf_counter()
         seed = self.context.scenario.seed
-        rng = np.random.default_rng([seed, _PLAN_STREAM, len(self.plans)])
-        result = plan_rrt_on_map(start, goal, cloud_map, rng, config.rrt)
+        stream = [seed, _PLAN_STREAM, len(self.plans)] + ([attempt] if attempt else [])
+        rng = np.random.default_rng(stream)
+        # A goal in the margin: near it, a clear point within the precision; from afar, the
+        # clear point nearest it (reaching that is not reaching the goal: look again there).
+        choice = choose_goal(
+            cloud_map, start, goal, self.mission.precision, config.goal_check_distance_m
+        )
+        target = choice.point if choice.kind in (APPROACH, SUBSTITUTE) else goal
+        result = plan_rrt_on_map(start, target, cloud_map, rng, config.rrt)
         escape = self._progress.attempts >= config.escape_after
-        case, path = local_path(result, start, goal, cloud_map, config, escape)
+        committed = self._stuck()
+        case, path = local_path(result, start, target, cloud_map, config, escape, committed)
+        if case == "not_reached" and len(path) < 2 and not escape:
+            # No node nearer the goal than the robot (it faces what hides the goal): a way out
+            # of the pocket now, rather than a skip.
+            case, path = local_path(result, start, target, cloud_map, config, True, committed)
+        if choice.kind == APPROACH and case == "reached":
+            case = "not_reached"
+        elif choice.kind == SUBSTITUTE and case == "reached":
+            # The last few decimetres straight to the goal itself: its clearance is the robot's
+            # (`goal_check`), only not the planner's margin.
+            path = np.vstack([path, np.asarray(goal, dtype=float)[None]])
         plan_time = perception.map_time_s + time.perf_counter() - began
         return PlanRecord(
             t=self._now,

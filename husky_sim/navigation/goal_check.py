@@ -1,0 +1,137 @@
+"""Where to plan when the goal lies in the obstacle margin of the cloud map.
+
+The planner keeps the robot `obstacle_radius` (its radius plus a margin, 1 m by default) from
+every obstacle point, so a goal nearer than that to one cannot be planned to. Two different
+things look like that on a classified cloud:
+
+- a goal seen from afar: a few sparse returns near it (rough ground at a grazing angle, the
+  edge of an obstacle beside it) put an obstacle point within the margin. One sweep from 10 m
+  is no proof that the goal is inside an obstacle: the robot should drive closer and look again.
+- a goal next to an obstacle (a waypoint 0.6 m from a wall): the goal is free, and a point
+  within the mission's precision of it lies outside the margin.
+
+`choose_goal` returns what to plan to: the goal itself when it is clear; from farther than
+`check_distance_m`, the clear point nearest the goal (an approach point: the plan counts as not
+reaching the goal, and the robot re-plans from there); from nearer, a clear point within the
+mission's precision (reaching it reaches the waypoint); and only when none exists from near,
+and an obstacle point lies within the robot's half length of the goal or no ground was seen
+within the precision of it (the inside of a box, behind its front face), the verdict `inside`
+(the navigator skips the waypoint as inside an obstacle).
+
+Pure: numpy and a CloudMap (husky_sim.planning.cloud_map). Frames: world, metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from husky_sim.planning.cloud_map import CloudMap
+
+GOAL, APPROACH, SUBSTITUTE, INSIDE = "goal", "approach", "substitute", "inside"
+_RING_STEP_M = 0.1  # radial step of the candidate rings around the goal
+_CLEAR_BY_M = (
+    0.05  # a candidate's clearance beyond the margin (points on the margin's edge flicker)
+)
+
+
+@dataclass(frozen=True)
+class GoalChoice:
+    """kind: GOAL (plan to the goal), APPROACH (plan to `point`, short of the goal),
+    SUBSTITUTE (plan to `point`, within the precision of the goal) or INSIDE (no clear point
+    within the precision, seen from near); point: where to plan to (m, world; the goal for GOAL
+    and INSIDE); goal_clearance: the goal's distance (m) to the nearest obstacle point."""
+
+    kind: str
+    point: tuple[float, float]
+    goal_clearance: float
+
+
+def choose_goal(
+    cloud_map: CloudMap,
+    robot: tuple[float, float],
+    goal: tuple[float, float],
+    precision_m: float,
+    check_distance_m: float,
+    search_m: float = 3.0,
+    inside_m: float = 0.5,
+) -> GoalChoice:
+    """What to plan to toward `goal` from `robot` on `cloud_map` (see the module docstring).
+
+    precision_m: how near the goal counts as reached (a substitute lies within 0.8 of it);
+    check_distance_m: from at most this far, a goal with no clear point within the precision is
+    judged inside an obstacle when an obstacle point lies within inside_m of it (the robot's
+    half length) or no ground was seen within precision_m of it; search_m: how far from the
+    goal an approach point may lie.
+    """
+    goal_point = np.asarray(goal, dtype=float)
+    margin = cloud_map.obstacle_radius + _CLEAR_BY_M
+    clearance = float(cloud_map.clearance(goal_point[None])[0])
+    if clearance > cloud_map.obstacle_radius:
+        return GoalChoice(GOAL, (float(goal[0]), float(goal[1])), clearance)
+    distance = math.hypot(goal[0] - robot[0], goal[1] - robot[1])
+    substitute = _nearest_clear(
+        cloud_map, goal_point, 0.8 * precision_m, margin, robot, supported=True
+    )
+    if substitute is not None:
+        return GoalChoice(SUBSTITUTE, substitute, clearance)
+    if distance <= check_distance_m and (
+        clearance <= inside_m or not _ground_seen(cloud_map, goal_point, precision_m)
+    ):
+        return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
+    # From afar, or near a goal an obstacle point is no nearer than the robot's half length to
+    # (beside a wall, in a tree stand, seen through gaps): drive toward it and look again.
+    reach = min(search_m, max(distance - 0.5 * check_distance_m, precision_m))
+    approach = _nearest_clear(cloud_map, goal_point, reach, margin, robot)
+    if approach is None:  # nothing clear near the goal: drive toward it and look again
+        direction = (np.asarray(robot, dtype=float) - goal_point) / max(distance, 1e-9)
+        line = goal_point + np.arange(0.0, distance, _RING_STEP_M)[:, None] * direction
+        clear = np.flatnonzero(cloud_map.clearance(line) > margin)
+        if clear.size == 0:
+            return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
+        approach = (float(line[clear[0], 0]), float(line[clear[0], 1]))
+    return GoalChoice(APPROACH, approach, clearance)
+
+
+def _ground_seen(cloud_map: CloudMap, goal: np.ndarray, within: float) -> bool:
+    """Whether traversable ground was seen within `within` m of the goal (inside a box, behind
+    the one face the LiDAR sees, it never is)."""
+    ground = cloud_map.traversable_points
+    if len(ground) == 0:
+        return False
+    return bool(np.any(np.hypot(ground[:, 0] - goal[0], ground[:, 1] - goal[1]) <= within))
+
+
+def _nearest_clear(
+    cloud_map: CloudMap,
+    goal: np.ndarray,
+    reach: float,
+    margin: float,
+    robot: tuple[float, float],
+    supported: bool = False,
+) -> tuple[float, float] | None:
+    """The point within `reach` of `goal` farther than `margin` from every obstacle point that
+    is nearest the goal (among equals, nearest the robot); None if there is none. supported:
+    only points valid on the map (seen ground under them: behind the one face of a box that
+    the LiDAR sees, its inside looks clear, but no ground is seen there)."""
+    if reach <= 0.0:
+        return None
+    radii = np.arange(_RING_STEP_M, reach + 1e-9, _RING_STEP_M)
+    points = []
+    for radius in radii:
+        count = max(8, int(math.ceil(2.0 * math.pi * radius / _RING_STEP_M)))
+        angles = np.arange(count) * (2.0 * math.pi / count)
+        points.append(goal + radius * np.column_stack([np.cos(angles), np.sin(angles)]))
+    candidates = np.vstack(points)
+    clear = cloud_map.clearance(candidates) > margin
+    if supported:
+        clear &= cloud_map.valid(candidates, cloud_map.start_rule(np.asarray(robot, dtype=float)))
+    if not clear.any():
+        return None
+    candidates = candidates[clear]
+    to_goal = np.round(np.hypot(*(candidates - goal).T) / _RING_STEP_M)
+    to_robot = np.hypot(*(candidates - np.asarray(robot, dtype=float)).T)
+    best = int(np.lexsort((to_robot, to_goal))[0])
+    return float(candidates[best, 0]), float(candidates[best, 1])

@@ -1,0 +1,59 @@
+"""Where the navigator plans when the goal is in the obstacle margin of the cloud map."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from husky_sim.navigation.goal_check import APPROACH, GOAL, INSIDE, SUBSTITUTE, choose_goal
+from husky_sim.planning.planner_config import RrtConfig
+from husky_sim.planning.rrt import build_cloud_map
+
+
+def ground(half: float = 15.0, step: float = 0.2) -> np.ndarray:
+    axis = np.arange(-half, half + 1e-9, step)
+    x, y = np.meshgrid(axis, axis)
+    return np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+
+
+def wall(x: float, y_from: float, y_to: float, step: float = 0.05) -> np.ndarray:
+    y = np.arange(y_from, y_to + 1e-9, step)
+    z = np.full(y.size, 0.5)
+    return np.column_stack([np.full(y.size, x), y, z])
+
+
+def cloud_map(obstacles: np.ndarray):
+    return build_cloud_map(ground(), obstacles, RrtConfig())
+
+
+def test_a_clear_goal_is_planned_to_as_it_is():
+    choice = choose_goal(cloud_map(wall(5.0, -3, 3)), (0.0, 0.0), (2.0, 0.0), 0.5, 4.0)
+    assert choice.kind == GOAL and choice.point == (2.0, 0.0) and choice.goal_clearance > 2.9
+
+
+def test_a_goal_beside_a_wall_gets_a_clear_point_within_the_precision():
+    # 0.7 m from the wall's face: the robot fits there, the 1 m margin does not.
+    choice = choose_goal(cloud_map(wall(5.0, -3, 3)), (0.0, 0.0), (4.3, 0.0), 0.5, 4.0)
+    assert choice.kind == SUBSTITUTE
+    assert math.hypot(choice.point[0] - 4.3, choice.point[1]) <= 0.4 + 1e-9
+    assert 5.0 - choice.point[0] > RrtConfig().robot_radius  # outside the margin
+    assert abs(choice.point[1]) < 0.15  # straight back from the wall, toward the robot
+
+
+def test_a_goal_in_an_obstacle_seen_from_near_is_inside():
+    block = np.vstack([wall(x, -1.0, 1.0) for x in np.arange(3.0, 5.01, 0.1)])
+    choice = choose_goal(cloud_map(block), (0.5, 0.0), (4.0, 0.0), 0.5, 4.0)
+    assert choice.kind == INSIDE and choice.goal_clearance < 0.1
+
+
+def test_from_afar_a_goal_in_the_margin_is_approached_not_given_up():
+    block = np.vstack([wall(x, -1.0, 1.0) for x in np.arange(9.0, 11.01, 0.1)])
+    choice = choose_goal(cloud_map(block), (0.0, 0.0), (10.0, 0.0), 0.5, 4.0)
+    assert choice.kind == APPROACH
+    x, y = choice.point
+    assert math.hypot(x - 10.0, y) <= 3.0 + 1e-9  # search_m
+    clearance = cloud_map(block).clearance(np.array([[x, y]]))[0]
+    assert clearance > RrtConfig().robot_radius
+    # The nearest clear point to the goal: just beyond the margin off the block's face.
+    assert math.hypot(x - 10.0, y) < 2.3
