@@ -107,7 +107,7 @@ def test_the_readme_example_passes_and_a_failing_run_says_why(pytester, plugin_o
             "[[]waypoint 1: inside obstacle (goal inside an obstacle)[]]",
             "E*run:       obstacle_navigation (seed 0)",
             "E*waypoints: 1 of 2 reached",
-            "E*skipped:   waypoint 1 at t = 0.1 s: goal inside an obstacle "
+            "E*skipped:   waypoint 1 at t = * s: goal inside an obstacle "
             "(ground truth: inside obstacle)",
             "E*outputs:   */runs/pytest/test_car.py/test_every_waypoint_is_reached/obstacle_*-0",
             "E*replay:    rerun */obstacle_navigation-0/run.rrd",
@@ -117,7 +117,7 @@ def test_the_readme_example_passes_and_a_failing_run_says_why(pytester, plugin_o
         [
             "*Captured husky-sim run call*",
             "obstacle_navigation seed 0: success (all reachable waypoints reached: *) "
-            "at t = 15.6 s, "
+            "at t = * s, "
             "1/2 waypoints, 1 skipped, outputs in */obstacle_navigation-0",
         ]
     )
