@@ -33,6 +33,7 @@ REPORTED = range(0, 50)  # the README's courses
 TUNING = range(1000, 1050)  # the courses the navigator's settings were tried on
 # The issue's bar per mode: success rate, and no collision, no false skip in any run.
 TARGET_SUCCESS = 0.95
+_RATIO_TOP = 3.0  # courses.png: path ratios above this are drawn at it, as triangles
 
 
 def run_courses_experiment(
@@ -194,7 +195,8 @@ def _round(value: float | None, digits: int) -> float | None:
 
 def _figure(rows: list[dict], modes, path: Path) -> None:
     """Path-length ratio per course and mode: green success, orange a false skip, red a
-    collision, grey another failure (a timeout, a stall)."""
+    collision, grey another failure (a timeout, a stall); unfinished runs under the 1.0 line,
+    ratios above _RATIO_TOP at the top as triangles."""
     figure = Figure(figsize=(9.0, 3.2 + 0.4 * len(modes)))
     FigureCanvasAgg(figure)
     axes = figure.add_subplot(1, 1, 1)
@@ -212,15 +214,14 @@ def _figure(rows: list[dict], modes, path: Path) -> None:
             )
             ratio = row.get("path_ratio")
             marker = "o" if mode == modes[0] else "s"
-            axes.plot(
-                row["course"] + offset,
-                ratio if ratio is not None else 0.95,
-                marker,
-                color=colour,
-                markersize=5,
-            )
+            if ratio is None:
+                ratio = 0.95  # unfinished: no ratio, drawn under the line
+            elif ratio > _RATIO_TOP:
+                ratio, marker = _RATIO_TOP, "^"  # off the scale: drawn at the top
+            axes.plot(row["course"] + offset, ratio, marker, color=colour, markersize=5)
         axes.plot([], [], "o" if mode == modes[0] else "s", color="black", label=mode)
     axes.axhline(1.0, color="0.6", linewidth=0.8)
+    axes.set_ylim(0.9, _RATIO_TOP + 0.05)
     axes.set_xlabel("course seed")
     axes.set_ylabel("path length / shortest free path")
     axes.set_title("green: success, orange: false skip, red: collision, grey: other failure")
