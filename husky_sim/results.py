@@ -33,6 +33,8 @@ class RunMetrics:
     (null when it scored none). plans ... classify_time_median_s, cases, skips, path_checks,
     paths_blocked, mode, classifier: the navigator's (null or empty for other policies).
     lidar_sweeps: LiDAR sweeps delivered to the policy. global_path_length_m: goto's road path.
+    side_plans / side_switches: continuous mode's extra plans for a detour on the side being
+    taken, and the paths adopted on the other side (null for other policies).
     false_skips ... min_clearance_m: a navigator run judged on the world's ground truth
     (husky_sim.outcomes: skips that were free and reachable; the shortest collision-free route;
     distance driven over it; mission time over it at top speed; the robot outline's smallest
@@ -66,6 +68,8 @@ class RunMetrics:
     lidar_sweeps: int = 0
     path_checks: int | None = None
     paths_blocked: int | None = None
+    side_plans: int | None = None
+    side_switches: int | None = None
     mode: str | None = None
     classifier: str | None = None
     global_path_length_m: float | None = None

@@ -63,6 +63,10 @@ def test_continuous_mode_keeps_to_the_side_its_detour_takes() -> None:
     assert run.done and not policy.skips and run.times[-1] < 130.0
     assert policy.side_switches <= 1 and crossings <= 1 and policy.side_plans >= 1
     assert clearance > 0.9
+    # metrics.json carries both counters.
+    outcome = policy.outcome()
+    assert outcome["side_plans"] == policy.side_plans
+    assert outcome["side_switches"] == policy.side_switches
 
 
 def test_a_stuck_continuous_robot_commits_to_its_plans() -> None:

@@ -503,6 +503,8 @@ class NavigatorPolicy(WaypointPolicy):
                 "lidar_sweeps": self.sweeps,
                 "path_checks": self.checks,
                 "paths_blocked": self.blocked,
+                "side_plans": self.side_plans,
+                "side_switches": self.side_switches,
                 "mode": self.config.mode,
                 "classifier": self.config.classifier,
             }
