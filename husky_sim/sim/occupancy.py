@@ -148,7 +148,7 @@ class Occupancy:
         while cells[-1] != source:
             cells.append(int(predecessors[cells[-1]]))
         points = graph.points[np.array(cells[::-1])]
-        points = np.vstack([np.asarray(start, dtype=float), points[1:]]) if len(points) else points
+        points = np.vstack([np.asarray(start, dtype=float), points[1:]])
         return self._pull_taut(points, radius)
 
     def _graph(self, radius: float) -> _FreeGraph:
@@ -170,7 +170,7 @@ class Occupancy:
         stays in free cells along the straight line): an any-angle path."""
         if len(points) <= 2:
             return points
-        free = self.free(radius)
+        free = self._graph(radius).free  # the fine grid the graph was built from
         kept = [0]
         index = 0
         while index < len(points) - 1:
@@ -194,6 +194,7 @@ class _FreeGraph:
     """The free cells of one radius on the path grid, as a sparse graph (16-connected)."""
 
     matrix: sparse.csr_matrix
+    free: np.ndarray  # the occupancy's own grid: where a disc of the radius fits
     points: np.ndarray  # (nodes, 2) m
     index: np.ndarray  # path-grid (rows, columns) -> node, -1 where not free
     step: float
@@ -202,7 +203,8 @@ class _FreeGraph:
     @classmethod
     def build(cls, occupancy: Occupancy, radius: float) -> _FreeGraph:
         stride = max(1, int(round(_PATH_CELL_M / occupancy.resolution)))
-        free = occupancy.free(radius)[stride // 2 :: stride, stride // 2 :: stride]
+        fine = occupancy.free(radius)
+        free = fine[stride // 2 :: stride, stride // 2 :: stride]
         step = stride * occupancy.resolution
         x, y = occupancy.centres()
         xs, ys = x[stride // 2 :: stride], y[stride // 2 :: stride]
@@ -235,7 +237,7 @@ class _FreeGraph:
         ).tocsr()
         matrix = matrix.maximum(matrix.T)
         origin = (float(xs[0]) if len(xs) else 0.0, float(ys[0]) if len(ys) else 0.0)
-        return cls(matrix, points, index, step, origin)
+        return cls(matrix, fine, points, index, step, origin)
 
     def nearest_free(self, point: tuple[float, float], max_distance: float) -> int | None:
         """The free node nearest `point` within max_distance m (None if none)."""
