@@ -405,7 +405,9 @@ print("loaded:", loaded)
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip().endswith("loaded: ['husky_sim.sensors.lidar_config']")
+    assert done.stdout.strip().endswith(
+        "loaded: ['husky_sim.sensors.lidar_config', 'husky_sim.sensors.lidar_models']"
+    )
 
 
 # --- the waypoint policy ------------------------------------------------------------------

@@ -1,4 +1,8 @@
-"""Ouster OS1-128 LiDAR by ray casting: one sweep per sample, with labels and motion distortion.
+"""Spinning LiDAR by ray casting: one sweep per sample, with labels and motion distortion.
+
+The beam table, ranges and noise are those of a named model (`LidarConfig.model`, default the
+Ouster OS1-128; husky_sim.sensors.lidar_models), mounted where `LidarConfig.mount_position` /
+`mount_rpy` put the `lidar` site (lidar_models.apply_mount, applied when the Lidar is built).
 
 Frames: the sensor frame is the `lidar` site (x forward, z up). Column 0 fires along +x and the
 head spins clockwise seen from above, as the OS1 does: column j points at azimuth -2*pi*j/W.
@@ -24,6 +28,11 @@ it, ray_kernels.nearest_exact_fans) and its ray engine's triangles (the direct E
 ray_kernels.trace_sweep, one part per core; the Open3D fallback: fill, exact shapes, Open3D,
 measure in one part), `mujoco` through mj_multiRay (the reference).
 
+Tall grass (class `tall_grass`) is porous: the scene leaves it out and each sweep's returns
+through it are re-drawn (husky_sim.sensors.tall_grass). `dropout` then drops that fraction of
+the returns at random. Both draw from the LiDAR's stream only when they act (a world without
+grass, at dropout 0, draws exactly what it drew before).
+
 The kernels' fixed inputs (ray_kernels.Beams, RangeModel, RayBuffers, PointModel) are built in
 one place, `Lidar._kernel_inputs`.
 """
@@ -41,9 +50,11 @@ from scipy import ndimage, special
 from husky_sim.errors import InputError
 from husky_sim.sensors import ray_kernels
 from husky_sim.sensors.lidar_config import LidarConfig
+from husky_sim.sensors.lidar_models import apply_mount
 from husky_sim.sensors.point_cloud import POINT_DTYPE, PointCloud  # re-exported
 from husky_sim.sensors.ray_engines import RayEngine, count_crossings, same_engine
 from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
+from husky_sim.sensors.tall_grass import TallGrass
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
 
 __all__ = ["POINT_DTYPE", "Lidar", "LidarConfig", "PointCloud", "to_world"]
@@ -64,6 +75,10 @@ _REFLECTIVITY: dict[str, float] = {
     "rock": 0.3,
     "box": 0.5,
     "robot": 0.5,
+    "bush": 0.45,
+    "hedge": 0.45,
+    "tall_grass": 0.4,
+    "curb": 0.35,
 }
 
 
@@ -105,6 +120,9 @@ class Lidar:
         self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, config.site)
         if self.site_id < 0:
             raise InputError(f"lidar.site: no site named {config.site!r} in the model")
+        # The mount moves the site in `model` itself: the data's site pose follows at the next
+        # kinematics pass (mj_step / mj_forward / mj_kinematics).
+        apply_mount(model, config)
         self.period_s = 1.0 / config.rate_hz
         columns, beams = config.columns, config.beams
         self.altitudes = config.altitudes()  # (beams,) rad, ring 0 highest
@@ -138,6 +156,9 @@ class Lidar:
         self.self_occluded = _self_occluded_rays(
             model, semantics, self.site_id, self.local_directions, raycaster.engine
         )
+        self.tall_grass = TallGrass(
+            model, semantics, config.grass_extinction_per_m, _REFLECTIVITY["tall_grass"]
+        )
         self._ray_count = columns * beams
         # The rays cast: not blocked by the robot, column by column (firing order; Embree is
         # 5 % faster on it than ring by ring). Ray ids stay ring-major.
@@ -160,7 +181,12 @@ class Lidar:
     ) -> tuple[
         ray_kernels.Beams, ray_kernels.RangeModel, ray_kernels.RayBuffers, ray_kernels.PointModel
     ]:
-        """The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
+        """Tall grass (class `tall_grass`) is porous: the scene leaves it out and each sweep's returns
+through it are re-drawn (husky_sim.sensors.tall_grass). `dropout` then drops that fraction of
+the returns at random. Both draw from the LiDAR's stream only when they act (a world without
+grass, at dropout 0, draws exactly what it drew before).
+
+The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
         range model, the per cast ray buffers, and write_points' per-ray fields, labels and
         slope table."""
         config, ray, columns = self.config, self._cast, self.config.columns
@@ -224,10 +250,16 @@ class Lidar:
                     counts[index] = self._trace(parts[index], sweep, draws, rows)
 
             self.raycaster.map(work, range(self.raycaster.threads))
-        total = _close_up(rows, parts, counts)
+        points = rows[:_close_up(rows, parts, counts)]
+        if self.tall_grass:
+            points = self.tall_grass.redraw(
+                points, position, rotation, self.rng, config.min_range_m
+            )
+        if config.dropout > 0.0:
+            points = points[self.rng.random(points.size) >= config.dropout]
         return PointCloud(
             stamp=float(data.time),
-            points=rows[:total],
+            points=points,
             sensor_position=position,
             sensor_rotation=rotation,
             beams=config.beams,

@@ -35,7 +35,10 @@ import numpy as np
 from husky_sim.sensors import primitives, ray_kernels
 from husky_sim.sensors.embree import MISS
 from husky_sim.sensors.ray_engines import RayEngine, build_engine
-from husky_sim.sim.semantics import GeomSemantics
+from husky_sim.sim.semantics import CLASS_IDS, GeomSemantics
+
+# Classes whose geoms are volumes rays pass into, not surfaces (left out of the scene).
+POROUS_CLASSES = ("tall_grass",)
 
 Item = TypeVar("Item")
 Result = TypeVar("Result")
@@ -229,13 +232,17 @@ class Raycaster:
         normal = np.zeros((count, 3))
         changes = np.flatnonzero(np.any(origins64[1:] != origins64[:-1], axis=1)) + 1
         starts = np.concatenate(([0], changes, [count]))
+        # Groups holding no geom of the scene (tall grass's own group) are not cast at all: a
+        # ray continued past a static geom could not exclude its body, the world's.
+        groups = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
+        groups[np.unique(self.model.geom_group[self.included])] = 1
         for start, stop in zip(starts[:-1], starts[1:], strict=True):
             mujoco.mj_multiRay(
                 self.model,
                 data,
                 origins64[start],
                 directions64[start:stop].ravel(),
-                None,
+                groups,
                 1,
                 -1,
                 geom_id[start:stop],
@@ -244,7 +251,9 @@ class Raycaster:
                 int(stop - start),
                 mujoco.mjMAXVAL,
             )
-        self._continue_past_excluded(data, origins64, directions64, distance, geom_id, normal)
+        self._continue_past_excluded(
+            data, origins64, directions64, distance, geom_id, normal, groups
+        )
         hit = geom_id >= 0
         distance = np.where(hit, distance, np.inf).astype(np.float32)
         normal[~hit] = 0.0
@@ -258,6 +267,7 @@ class Raycaster:
         distance: np.ndarray,
         geom_id: np.ndarray,
         normal: np.ndarray,
+        groups: np.ndarray,
         max_passes: int = 16,
     ) -> None:
         hit_geom = np.zeros(1, dtype=np.int32)
@@ -272,7 +282,7 @@ class Raycaster:
                 start = origins[ray] + travelled * directions[ray]
                 body = int(self.model.geom_bodyid[geom_id[ray]])
                 step = mujoco.mj_ray(
-                    self.model, data, start, directions[ray], None, 1, body, hit_geom, hit_normal
+                    self.model, data, start, directions[ray], groups, 1, body, hit_geom, hit_normal
                 )
                 geom_id[ray] = hit_geom[0] if step >= 0 else -1
                 distance[ray] = step
@@ -301,6 +311,11 @@ def _included_geoms(
         included &= ~semantics.is_robot
     if geom_groups is not None:
         included &= np.isin(model.geom_group, geom_groups)
+    # Porous volumes (tall grass) are no surfaces: the LiDAR re-draws the returns through them
+    # (husky_sim.sensors.tall_grass).
+    for name in POROUS_CLASSES:
+        if name in CLASS_IDS:
+            included &= semantics.class_id != CLASS_IDS[name]
     # mj_ray ignores fully transparent geoms; the scene does the same so both agree.
     alpha = model.geom_rgba[:, 3].copy()
     material = model.geom_matid

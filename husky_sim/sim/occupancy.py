@@ -2,10 +2,12 @@
 
 The grid marks every cell whose vertical line, between the ground and the robot's height above
 it, meets a geom whose contact with the robot counts as a collision (GeomSemantics.is_obstacle:
-walls, buildings, trunks, cars, rocks, boxes). Each geom is intersected exactly along the line
-through the cell centre (boxes, spheres, ellipsoids, cylinders, capsules, and meshes as the
-convex hull MuJoCo collides with), so a tree's crown above the robot is not an obstacle but its
-trunk is, and a rock lying on rough ground covers the cells it rises over.
+walls, buildings, trunks, cars, rocks, boxes, bushes, hedges, curbs), and every cell of a
+ditch's rectangle (carved into the terrain, World.obstacles). Tall grass is free. Each geom
+is intersected exactly along the line through the cell centre (boxes, spheres, ellipsoids,
+cylinders, capsules, and meshes as the convex hull MuJoCo collides with), so a tree's crown
+above the robot is not an obstacle but its trunk is, and a rock lying on rough ground covers
+the cells it rises over.
 
 Questions the scorers ask (husky_sim.outcomes, the course generator): is a point inside a
 footprint, can a disc of the robot's radius get from a start to within `within` m of a goal,
@@ -26,6 +28,7 @@ from scipy.sparse import csgraph
 from scipy.spatial import ConvexHull
 
 from husky_sim.sim.semantics import GeomSemantics
+from husky_sim.sim.terrain import inside_rectangle
 from husky_sim.sim.world import World, build_world
 from husky_sim.sim.world_config import WorldConfig
 
@@ -311,7 +314,21 @@ def model_occupancy(
         hit = (low <= high) & (high >= ground + _GROUND_LEVEL_M) & (low <= ground + top)
         block = occupied[rows[0] : rows[-1] + 1, columns[0] : columns[-1] + 1]
         block |= hit.reshape(block.shape)
+    occupied |= ditch_footprints(world, x_centres, y_centres)
     return Occupancy(occupied, origin, resolution, (half_x, half_y))
+
+
+def ditch_footprints(world: World, x_centres: np.ndarray, y_centres: np.ndarray) -> np.ndarray:
+    """Bool grid (rows y, columns x) of the cells whose centre lies in a ditch's rectangle:
+    a drop the robot must not drive into (the carved terrain has no geom to intersect)."""
+    inside = np.zeros((len(y_centres), len(x_centres)), dtype=bool)
+    for ditch in world.obstacles:
+        if ditch.type == "ditch":
+            length, width, _ = ditch.extents
+            centre = (ditch.x, ditch.y)
+            x, y = x_centres[None, :], y_centres[:, None]
+            inside |= inside_rectangle(x, y, centre, ditch.yaw, length, width)
+    return inside
 
 
 def _span(centres: np.ndarray, low: float, high: float) -> np.ndarray:

@@ -24,10 +24,19 @@ CLASS_NAMES: tuple[str, ...] = (
     "rock",
     "box",
     "robot",
+    "bush",
+    "hedge",
+    "tall_grass",
+    "curb",
 )
 CLASS_IDS: dict[str, int] = {name: index for index, name in enumerate(CLASS_NAMES)}
 GROUND_CLASSES: frozenset[str] = frozenset({"ground", "road", "grass"})
-OBSTACLE_CLASSES: frozenset[str] = frozenset({"wall", "building", "tree", "car", "rock", "box"})
+OBSTACLE_CLASSES: frozenset[str] = frozenset(
+    {"wall", "building", "tree", "car", "rock", "box", "bush", "hedge", "curb"}
+)
+# Classes the robot may drive on or through: the ground, and tall grass (porous, no contacts;
+# the dataset labels it traversable by this flag).
+TRAVERSABLE_CLASSES: frozenset[str] = GROUND_CLASSES | {"tall_grass"}
 
 # Display colours (RGB 0-255) per class, used by rerun and the figures.
 CLASS_COLORS: dict[str, tuple[int, int, int]] = {
@@ -42,6 +51,10 @@ CLASS_COLORS: dict[str, tuple[int, int, int]] = {
     "rock": (120, 110, 100),
     "box": (210, 170, 60),
     "robot": (240, 200, 0),
+    "bush": (60, 120, 45),
+    "hedge": (35, 85, 35),
+    "tall_grass": (150, 190, 70),
+    "curb": (175, 175, 165),
 }
 
 

@@ -105,3 +105,55 @@ def make_height_grid(
             path = Path(base_dir) / path
         heights = load_height_file(path, config.amplitude)
     return HeightGrid(heights=heights, half_x=half_x, half_y=half_y)
+
+
+def flat_height_grid(half_x: float, half_y: float, resolution: float) -> HeightGrid:
+    """A zero-height grid of `resolution` m cells: a flat world that can be carved."""
+    cols = int(round(2 * half_x / resolution)) + 1
+    rows = int(round(2 * half_y / resolution)) + 1
+    return HeightGrid(heights=np.zeros((rows, cols)), half_x=half_x, half_y=half_y)
+
+
+def inside_rectangle(
+    x: np.ndarray,
+    y: np.ndarray,
+    centre: tuple[float, float],
+    yaw: float,
+    length: float,
+    width: float,
+) -> np.ndarray:
+    """Bool mask of the points (x, y) m (any broadcastable shapes) inside the rectangle of
+    `length` (along `yaw`, rad from +x) by `width` m centred on `centre` (local ENU)."""
+    dx, dy = np.asarray(x, dtype=float) - centre[0], np.asarray(y, dtype=float) - centre[1]
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    along, across = cos * dx + sin * dy, -sin * dx + cos * dy
+    return (np.abs(along) <= length / 2.0) & (np.abs(across) <= width / 2.0)
+
+
+def carve_ditch(
+    grid: HeightGrid,
+    centre: tuple[float, float],
+    yaw: float,
+    length: float,
+    width: float,
+    depth: float,
+) -> HeightGrid:
+    """A copy of `grid` with every grid point inside the rectangle lowered by `depth` m.
+
+    The walls are as steep as the grid allows: the drop happens between one grid point and the
+    next (one cell), so the bilinear surface MuJoCo collides with falls within a cell.
+    """
+    rows, cols = grid.shape
+    x = np.linspace(-grid.half_x, grid.half_x, cols)[None, :]
+    y = np.linspace(-grid.half_y, grid.half_y, rows)[:, None]
+    inside = inside_rectangle(x, y, centre, yaw, length, width)
+    return HeightGrid(heights=grid.heights - depth * inside, half_x=grid.half_x, half_y=grid.half_y)
+
+
+def carve_ditches(
+    grid: HeightGrid, ditches: list[tuple[float, float, float, tuple[float, float, float]]]
+) -> HeightGrid:
+    """`grid` with each ditch (x m, y m, yaw rad, [length, width, depth] m) carved in."""
+    for x, y, yaw, (length, width, depth) in ditches:
+        grid = carve_ditch(grid, (x, y), yaw, length, width, depth)
+    return grid

@@ -9,6 +9,7 @@ with hundreds of obstacles).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +21,16 @@ from husky_sim.geo import LocalFrame
 from husky_sim.maps.osm import load_osm
 from husky_sim.sim.husky import HUSKY_XML, ROOT_BODY
 from husky_sim.sim.osm_world import add_osm_features, campus_world_config
-from husky_sim.sim.semantics import CLASS_COLORS, CLASS_IDS, GROUND_CLASSES, GeomSemantics
-from husky_sim.sim.terrain import HeightGrid, make_height_grid
+from husky_sim.sim.semantics import CLASS_IDS, TRAVERSABLE_CLASSES, GeomSemantics
+from husky_sim.sim.terrain import HeightGrid, carve_ditches, flat_height_grid, make_height_grid
+from husky_sim.sim.vegetation import (
+    add_bush,
+    add_curb,
+    add_hedge,
+    add_tall_grass,
+    rgba,
+    yaw_quat,
+)
 from husky_sim.sim.world_config import ObstacleConfig, WorldConfig
 
 GEOM = mujoco.mjtGeom
@@ -43,9 +52,18 @@ class PlacedObstacle:
 
     @property
     def footprint_radius(self) -> float:
-        """Radius (m) of a circle around the obstacle's footprint."""
-        if self.type in ("tree",):
+        """Radius (m) of a circle around the footprint other obstacles keep clear of: a tree's
+        trunk, nothing for tall grass (rocks and bushes may stand in it), else the whole
+        footprint (a ditch's included)."""
+        if self.type == "tree":
             return self.extents[0] / 2.0
+        if self.type == "tall_grass":
+            return 0.0
+        return self.outline_radius
+
+    @property
+    def outline_radius(self) -> float:
+        """Radius (m) of a circle around the whole [length, width] outline (any type)."""
         return 0.5 * math.hypot(self.extents[0], self.extents[1])
 
 
@@ -91,19 +109,25 @@ def build_world(config: WorldConfig) -> World:
     spec = mujoco.MjSpec.from_file(str(HUSKY_XML))
     spec.modelname = config.name
     builder = _Builder(spec)
-    rng = np.random.default_rng([config.seed, 0])
-    half_x, half_y = config.half_extent
-    heights = make_height_grid(config.terrain, half_x, half_y, config.base_dir, rng)
-    _add_environment(spec, config)
-    builder.add_terrain(config, heights)
     placed = [_place(obstacle) for obstacle in config.obstacles]
     for index in range(len(config.scatter)):
         placed.extend(
             _scatter(config, index, placed, np.random.default_rng([config.seed, 1, index]))
         )
+    half_x, half_y = config.half_extent
+    rng = np.random.default_rng([config.seed, 0])
+    heights = make_height_grid(config.terrain, half_x, half_y, config.base_dir, rng)
+    ditches = [(o.x, o.y, o.yaw, o.extents) for o in placed if o.type == "ditch"]
+    if ditches:
+        if heights is None:  # a plane cannot be carved
+            heights = flat_height_grid(half_x, half_y, config.terrain.resolution)
+        heights = carve_ditches(heights, ditches)
+    _add_environment(spec, config)
+    builder.add_terrain(config, heights)
     world = World(config, spec, builder.geom_classes, heights, tuple(placed))
     for index, obstacle in enumerate(placed):
-        builder.add_obstacle(index, obstacle, world.ground_height(obstacle.x, obstacle.y))
+        shape_rng = np.random.default_rng([config.seed, 2, index])
+        builder.add_obstacle(index, obstacle, world.ground_height, shape_rng)
     if config.osm:
         _add_osm(config, builder, world)
     return world
@@ -137,7 +161,11 @@ def _place(obstacle: ObstacleConfig) -> PlacedObstacle:
 def _scatter(
     config: WorldConfig, index: int, placed: list[PlacedObstacle], rng: np.random.Generator
 ) -> list[PlacedObstacle]:
-    """Rejection-sample `count` obstacles clear of keep-out circles and of each other."""
+    """Rejection-sample `count` obstacles clear of keep-out circles and of each other.
+
+    Tall grass keeps no other type out (and no other type keeps it out): grass patches keep
+    their spacing from each other only, outline to outline, and their centres off keep-outs.
+    """
     scatter = config.scatter[index]
     xmin, ymin, xmax, ymax = scatter.region
     low = np.array(scatter.size_min or ObstacleConfig(type=scatter.type, pos=(0, 0)).extents)
@@ -145,6 +173,7 @@ def _scatter(
     high = np.maximum(high, low)
     result: list[PlacedObstacle] = []
     others = list(placed)
+    grass = scatter.type == "tall_grass"
     attempts = 0
     while len(result) < scatter.count and attempts < 200 * max(scatter.count, 1):
         attempts += 1
@@ -154,13 +183,15 @@ def _scatter(
             scatter.type, float(x), float(y), float(rng.uniform(-np.pi, np.pi)), extents
         )  # type: ignore[arg-type]
         radius = candidate.footprint_radius
-        if not config.contains(x, y, margin=radius):
+        if not config.contains(x, y, margin=candidate.outline_radius if grass else radius):
             continue
         if any(math.hypot(x - cx, y - cy) < r + radius for cx, cy, r in config.keepout):
             continue
         if any(
-            math.hypot(x - o.x, y - o.y) < o.footprint_radius + radius + scatter.spacing
+            math.hypot(x - o.x, y - o.y)
+            < _spacing_radius(o) + _spacing_radius(candidate) + scatter.spacing
             for o in others
+            if (o.type == "tall_grass") == grass
         ):
             continue
         result.append(candidate)
@@ -168,13 +199,9 @@ def _scatter(
     return result
 
 
-def _rgba(class_name: str, alpha: float = 1.0) -> list[float]:
-    red, green, blue = CLASS_COLORS[class_name]
-    return [red / 255.0, green / 255.0, blue / 255.0, alpha]
-
-
-def _yaw_quat(yaw: float) -> list[float]:
-    return [math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)]
+def _spacing_radius(obstacle: PlacedObstacle) -> float:
+    """The circle scatter keeps apart: the footprint, or a grass patch's outline."""
+    return obstacle.outline_radius if obstacle.type == "tall_grass" else obstacle.footprint_radius
 
 
 def _add_environment(spec: mujoco.MjSpec, config: WorldConfig) -> None:
@@ -195,6 +222,9 @@ def _add_environment(spec: mujoco.MjSpec, config: WorldConfig) -> None:
     spec.stat.extent = float(max(config.size))
 
 
+_VEGETATION = {"bush": add_bush, "hedge": add_hedge}  # the seeded shapes
+
+
 class _Builder:
     """Adds named, classified geoms to the spec's worldbody."""
 
@@ -203,8 +233,8 @@ class _Builder:
         self.geom_classes: dict[str, tuple[str, bool]] = {}
 
     def geom(self, name: str, class_name: str, **attributes) -> None:
-        traversable = class_name in GROUND_CLASSES
-        attributes.setdefault("rgba", _rgba(class_name))
+        traversable = class_name in TRAVERSABLE_CLASSES
+        attributes.setdefault("rgba", rgba(class_name))
         # As stiff as the wheel contacts (solref time constant = 2 physics steps).
         attributes.setdefault("solref", [0.004, 1.0])
         self.spec.worldbody.add_geom(name=name, **attributes)
@@ -245,13 +275,31 @@ class _Builder:
             conaffinity=0,
         )
 
-    def add_obstacle(self, index: int, obstacle: PlacedObstacle, ground: float) -> None:
+    def add_obstacle(
+        self,
+        index: int,
+        obstacle: PlacedObstacle,
+        ground_at: Callable[[float, float], float],
+        rng: np.random.Generator,
+    ) -> None:
+        """The geoms of one obstacle, named `obstacle_<index:03d>_<type>` (parts add a
+        suffix); `ground_at` is the terrain height (m) at local (x, y), `rng` shapes bushes
+        and hedges. A ditch adds no geom (it is carved into the terrain)."""
         name = f"obstacle_{index:03d}_{obstacle.type}"
         length, width, height = obstacle.extents
-        quat = _yaw_quat(obstacle.yaw)
+        quat = yaw_quat(obstacle.yaw)
         sink = 0.1  # bury the base so that no gap opens on uneven terrain
         x, y = obstacle.x, obstacle.y
-        if obstacle.type in ("wall", "building", "box"):
+        ground = ground_at(x, y)
+        if obstacle.type in _VEGETATION:
+            _VEGETATION[obstacle.type](self.geom, name, obstacle, ground_at, rng)
+        elif obstacle.type == "curb":
+            add_curb(self.geom, name, obstacle, ground_at)
+        elif obstacle.type == "tall_grass":
+            add_tall_grass(self.geom, name, obstacle, ground_at)
+        elif obstacle.type == "ditch":
+            return
+        elif obstacle.type in ("wall", "building", "box"):
             self.geom(
                 name,
                 obstacle.type,
@@ -300,7 +348,7 @@ class _Builder:
 
     def _car(self, name: str, car: PlacedObstacle, ground: float) -> None:
         length, width, height = car.extents
-        quat = _yaw_quat(car.yaw)
+        quat = yaw_quat(car.yaw)
         cos, sin = math.cos(car.yaw), math.sin(car.yaw)
 
         def at(dx: float, dy: float, z: float) -> list[float]:
@@ -361,6 +409,6 @@ class _Builder:
             type=GEOM.mjGEOM_MESH,
             meshname=f"{name}_mesh",
             pos=[ramp.x, ramp.y, ground],
-            quat=_yaw_quat(ramp.yaw),
-            rgba=_rgba("ground"),
+            quat=yaw_quat(ramp.yaw),
+            rgba=rgba("ground"),
         )

@@ -13,10 +13,25 @@ from husky_sim.config import constrained, from_mapping, load_yaml
 from husky_sim.errors import InputError
 from husky_sim.geo import DEFAULT_REFERENCE_LAT, DEFAULT_REFERENCE_LON
 
-ObstacleType = Literal["wall", "building", "tree", "car", "rock", "box", "ramp"]
+ObstacleType = Literal[
+    "wall",
+    "building",
+    "tree",
+    "car",
+    "rock",
+    "box",
+    "ramp",
+    "bush",
+    "hedge",
+    "tall_grass",
+    "curb",
+    "ditch",
+]
 
 # Full extents (m) used when an obstacle gives no size. Meaning per type:
 #   wall, building, box, car, ramp: [length (x), width (y), height (z)]
+#   bush, hedge, tall_grass, curb: [length (x), width (y), height (z)]
+#   ditch: [length (x), width (y), depth (z, below the terrain)]
 #   tree: [trunk diameter, crown diameter, total height];  rock: ellipsoid [x, y, z] extents
 DEFAULT_SIZES: dict[str, tuple[float, float, float]] = {
     "wall": (6.0, 0.3, 2.0),
@@ -26,7 +41,30 @@ DEFAULT_SIZES: dict[str, tuple[float, float, float]] = {
     "rock": (0.8, 0.6, 0.5),
     "box": (1.0, 1.0, 1.0),
     "ramp": (4.0, 2.0, 0.8),
+    "bush": (1.6, 1.3, 1.1),
+    "hedge": (8.0, 1.0, 1.6),
+    "tall_grass": (4.0, 3.0, 0.6),
+    "curb": (6.0, 0.3, 0.15),
+    "ditch": (8.0, 1.5, 0.6),
 }
+
+# Largest third extent (m) per type where a bound keeps the type what it claims to be: grass
+# the robot can drive through, a curb that is a step (not a wall), a ditch it could not climb
+# out of anyway (deeper changes nothing but the heightfield's span).
+MAX_HEIGHTS: dict[str, float] = {"tall_grass": 2.0, "curb": 0.5, "ditch": 3.0}
+
+
+def check_extents(type_name: str, extents: tuple[float, ...] | None, field_name: str) -> None:
+    """Raise InputError (one line, naming `field_name`) when `extents` break the bound of
+    MAX_HEIGHTS for `type_name`; None (the type default) always passes."""
+    bound = MAX_HEIGHTS.get(type_name)
+    if extents is None or bound is None or extents[2] <= bound:
+        return
+    what = "depth" if type_name == "ditch" else "height"
+    raise InputError(
+        f"{field_name}: a {type_name}'s {what} (third value) must be at most {bound:g} m, "
+        f"got {list(extents)}"
+    )
 
 
 @dataclass(frozen=True)
@@ -63,6 +101,9 @@ class ObstacleConfig:
     yaw: float = constrained(0.0, unit="deg")
     size: tuple[float, ...] | None = constrained(None, positive=True, length=3)
 
+    def __post_init__(self) -> None:
+        check_extents(self.type, self.size, "size")
+
     @property
     def extents(self) -> tuple[float, float, float]:
         """Full extents, the type default when the YAML gives none."""
@@ -84,6 +125,10 @@ class ScatterConfig:
     size_min: tuple[float, ...] | None = constrained(None, positive=True, length=3)
     size_max: tuple[float, ...] | None = constrained(None, positive=True, length=3)
     spacing: float = constrained(1.0, nonnegative=True)
+
+    def __post_init__(self) -> None:
+        check_extents(self.type, self.size_min, "size_min")
+        check_extents(self.type, self.size_max, "size_max")
 
 
 @dataclass(frozen=True)
@@ -110,6 +155,12 @@ class WorldConfig:
                     f"obstacles[{index}].pos: expected a point inside the world "
                     f"(|x| <= {half_x:g}, |y| <= {half_y:g}), got [{x:g}, {y:g}]"
                 )
+            if obstacle.type == "ditch" and min(obstacle.extents[:2]) < 2 * self.terrain.resolution:
+                raise InputError(
+                    f"obstacles[{index}].size: a ditch's length and width must be at least two "
+                    f"terrain cells ({2 * self.terrain.resolution:g} m), "
+                    f"got {list(obstacle.extents)}"
+                )
         for index, circle in enumerate(self.keepout):
             if len(circle) != 3 or circle[2] <= 0:
                 raise InputError(
@@ -121,6 +172,12 @@ class WorldConfig:
                 raise InputError(
                     f"scatter[{index}].region: expected [xmin, ymin, xmax, ymax] with min < max, "
                     f"got {list(scatter.region)}"
+                )
+            smallest = scatter.size_min or DEFAULT_SIZES[scatter.type]
+            if scatter.type == "ditch" and min(smallest[:2]) < 2 * self.terrain.resolution:
+                raise InputError(
+                    f"scatter[{index}].size_min: a ditch's length and width must be at least "
+                    f"two terrain cells ({2 * self.terrain.resolution:g} m), got {list(smallest)}"
                 )
         if self.osm and not self.osm.endswith(".osm"):
             raise InputError(f"osm: expected an .osm file, got {self.osm!r}")
