@@ -226,11 +226,27 @@ def test_scan_writes_npz_and_preview(tmp_path, capsys):
     assert "points" in capsys.readouterr().out
 
 
+def test_scan_with_another_lidar_and_mount(tmp_path):
+    import numpy as np
+
+    out = tmp_path / "vlp.npz"
+    arguments = ["--pose", "18,0,90", "--lidar", "VLP-16", "--mount-height", "1.5"]
+    world = str(WORLDS / "obstacle_course.yaml")
+    code = main(["scan", "--world", world, "--out", str(out), *arguments])
+    assert code == 0
+    scan = np.load(out)
+    assert scan["beams"] == 16 and scan["columns"] == 1800  # the VLP-16 at 10 Hz, 0.2 deg
+    assert scan["points"]["ring"].max() <= 15
+    assert scan["sensor_position"][2] == pytest.approx(1.5, abs=0.02)
+
+
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
         (["--pose", "180,0,0"], "--pose: expected a point inside the world"),
         (["--pose", "1,2"], "--pose: expected 3 comma-separated numbers"),
+        (["--pose", "0,0,0", "--mount-height", "4"], "--mount-height: expected 0.2 to 3 m"),
+        (["--pose", "0,0,0", "--mount-height", "nan"], "--mount-height"),
     ],
 )
 def test_scan_bad_input_exits_2(tmp_path, capsys, arguments, message):
@@ -317,11 +333,11 @@ def test_version(capsys):
     ("verb", "listed"),
     [
         ("classify", "{cnn,geometric,ground_truth}"),
-        ("train", "{occupancy,occupancy_height}"),
+        ("train", "{occupancy,occupancy_height,occupancy_offsets}"),
         ("train", "{bce,focal}"),
         ("scan", "{512,1024,2048}"),
         ("dataset", "{512,1024,2048}"),
-        ("experiment", "{controllers,route,campus,obstacles,courses}"),
+        ("experiment", "{controllers,route,campus,obstacles,courses,sensors}"),
     ],
 )
 def test_help_lists_fixed_value_sets(capsys, verb, listed):
@@ -339,11 +355,13 @@ def test_value_sets_stated_for_the_parser_match_their_owners():
     from husky_sim.experiments.obstacles import MODES
     from husky_sim.perception import training, traversability, voxels
     from husky_sim.planning.roadgraph import RoadGraphConfig
+    from husky_sim.sensors.lidar_models import MODEL_NAMES
 
     assert commands.BACKENDS == traversability.BACKENDS
     assert commands.FEATURES == tuple(voxels.FEATURE_CHOICES)
     assert commands.LOSSES == training.LOSSES
     assert cli.OBSTACLE_MODES == MODES
+    assert cli.LIDAR_MODELS == MODEL_NAMES
     assert DEFAULT_MAX_SNAP_M == RoadGraphConfig().max_snap_distance_m
 
 

@@ -114,6 +114,13 @@ def test_classify_a_scan_file(trained, tmp_path, capsys):
     [
         (("dataset", "--out", "x", "--worlds", "0"), "--worlds"),
         (("dataset", "--out", "x", "--seed", "-1"), "--seed"),
+        (("dataset", "--out", "x", "--sensors", "OS2-32"), "--sensors: unknown LiDAR model"),
+        (("dataset", "--out", "x", "--sensors", ","), "--sensors"),
+        (("dataset", "--out", "x", "--mount-height", "2", "1"), "--mount-height"),
+        (("dataset", "--out", "x", "--dropout", "nan"), "--dropout"),
+        (("dataset", "--out", "x", "--dropout", "0", "0.1", "0.2"), "--dropout"),
+        (("dataset", "--out", "x", "--mount-height", "5"), "mount_height"),
+        (("tune-geometric", "--data", "/nonexistent"), "--data"),
         (("train", "--data", "/nonexistent"), "--data"),
         (("train", "--data", ".", "--out", "model.bin"), "--out"),
         (("evaluate", "--data", "/nonexistent", "--model", "/nonexistent.pt"), "not found"),
@@ -153,5 +160,5 @@ def test_handlers_table_is_filled():
     handlers: dict = {"run": print}
     parser = argparse.ArgumentParser(prog="husky-sim")
     add_perception_parsers(parser.add_subparsers(dest="verb"), handlers)
-    assert set(handlers) == {"run", "dataset", "train", "evaluate", "classify"}
+    assert set(handlers) == {"run", "dataset", "train", "evaluate", "classify", "tune-geometric"}
     assert handlers["train"] is run_perception_command

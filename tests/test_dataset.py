@@ -85,7 +85,14 @@ def test_reproducible_for_a_seed():
 def test_random_worlds_cover_every_class_and_both_ramp_slopes():
     worlds = [random_world(seed) for seed in range(12)]
     types = {scatter.type for world in worlds for scatter in world.scatter if scatter.count}
-    assert types == set(OBSTACLE_CLASSES) | {"ramp"}
+    vegetation = {"bush", "hedge", "curb"}
+    assert types == (set(OBSTACLE_CLASSES) - vegetation) | {"ramp"}
+    assert not any(world.obstacles for world in worlds)
+    # With vegetation: the same worlds, plus every kind of vegetation and ground feature.
+    green = [random_world(seed, vegetation=True) for seed in range(12)]
+    assert [world.scatter for world in green] == [world.scatter for world in worlds]
+    placed = {obstacle.type for world in green for obstacle in world.obstacles}
+    assert placed == vegetation | {"tall_grass", "ditch", "rock"}
     assert {world.terrain.type for world in worlds} == {"flat", "fractal"}
     assert len({world.terrain.surface for world in worlds}) == 3
     slopes = [
@@ -113,3 +120,51 @@ def test_bad_input():
         DatasetConfig(columns=300)
     with pytest.raises(InputError, match="manifest"):
         read_manifest(__import__("pathlib").Path(__file__).parent)
+
+
+def test_randomised_sensors_mounts_and_vegetation(tmp_path):
+    """Each scan draws its LiDAR model and mount; the shard records both, and the clouds are
+    those sensors': their ring counts, their mount heights above the ground."""
+    from husky_sim.sensors.lidar_models import lidar_model
+
+    config = DatasetConfig(
+        worlds=2,
+        scans_per_world=3,
+        seed=5,
+        sensors=("VLP-16", "HDL-32E"),
+        mount_height=(0.5, 2.0),
+        dropout=(0.05, 0.1),
+        vegetation=True,
+    )
+    manifest = generate_dataset(config, tmp_path, progress=False)
+    assert manifest["config"]["sensors"] == ["VLP-16", "HDL-32E"]
+    scans = list(iter_scans(tmp_path))
+    assert {scan.sensor for scan in scans} <= {"VLP-16", "HDL-32E"}
+    assert len({scan.sensor for scan in scans}) == 2
+    for index, shard in enumerate(manifest["shards"]):
+        arrays = np.load(tmp_path / shard["file"])
+        world = build_world(random_world(shard["world_seed"], 50.0, vegetation=True))
+        offsets = arrays["scan_offsets"]
+        for scan in range(offsets.size - 1):
+            name, height = str(arrays["sensor"][scan]), float(arrays["mount_height"][scan])
+            assert 0.5 <= height <= 2.0
+            x, y, _ = arrays["poses"][scan]
+            above = arrays["sensor_position"][scan][2] - world.ground_height(x, y)
+            assert above == pytest.approx(height, abs=0.15), (index, scan)
+            rings = arrays["ring"][offsets[scan] : offsets[scan + 1]]
+            assert rings.max() < lidar_model(name).beams
+    with pytest.raises(InputError, match="sensors"):
+        DatasetConfig(sensors=("OS2-32",))
+    with pytest.raises(InputError, match="mount_height"):
+        DatasetConfig(mount_height=(2.0, 1.0))
+
+
+def test_old_shards_read_as_the_os1_128_at_0_7_m(tiny_dataset, tmp_path):
+    out, manifest = tiny_dataset
+    shard = dict(np.load(out / manifest["shards"][0]["file"]))
+    shard.pop("sensor"), shard.pop("mount_height")
+    np.savez(tmp_path / "old.npz", **shard)
+    from husky_sim.perception.dataset import read_shard
+
+    (scan,) = read_shard(tmp_path / "old.npz")
+    assert (scan.sensor, scan.mount_height) == ("OS1-128", 0.7)

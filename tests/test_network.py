@@ -196,3 +196,50 @@ def test_training_is_reproducible() -> None:
 
     first, second = train(), train()
     assert all(torch.equal(first[name], second[name]) for name in first)
+
+
+POINT_HEAD = dataclasses.replace(SMALL, input_features="occupancy_offsets", point_head=True)
+
+
+def test_the_point_head_separates_points_of_one_voxel() -> None:
+    """A 0.1 m step inside 0.2 m voxels: the per-voxel head must give both sides of a voxel
+    one label; the point head learns each point's own (its offset in the voxel)."""
+    generator = np.random.default_rng(9)
+    x, y = np.meshgrid(np.arange(-3.0, 3.0, 0.05), np.arange(-3.0, 3.0, 0.05), indexing="ij")
+    x, y = x.ravel(), y.ravel()
+    step = x > 0.05  # the step's edge runs through the middle of a voxel column (0 .. 0.2)
+    z = -0.7 + 0.1 * step + generator.normal(0, 0.003, x.size)
+    points = np.stack([x, y, z], 1).astype(np.float32)
+    truth = ~step
+    target = torch.from_numpy(truth.astype(np.float32))
+    scores = {}
+    for name, config in (("voxel", SMALL), ("point", POINT_HEAD)):
+        network = TraversabilityNetwork(config, torch.Generator().manual_seed(10)).train()
+        cloud = network.voxelize(points)
+        optimiser = torch.optim.AdamW(network.parameters(), lr=1e-2)
+        for _ in range(60):
+            logits = network.point_logits([cloud])
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, target)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+        predicted = network.eval().classify(points) >= 0.5
+        edge = (x > 0.0) & (x < 0.2)  # the voxels the step cuts
+        scores[name] = float(np.mean(predicted[edge] == truth[edge]))
+    assert scores["voxel"] < 0.8  # one label for both sides of each cut voxel
+    assert scores["point"] > 0.95
+
+
+def test_point_head_checkpoints_and_batches() -> None:
+    network = TraversabilityNetwork(POINT_HEAD, torch.Generator().manual_seed(11))
+    first, _ = yard(np.random.default_rng(12))
+    second = first[::2] + np.float32(0.31)
+    clouds = [network.voxelize(first), network.voxelize(second)]
+    assert clouds[0].point_offsets.shape == (first.shape[0], 3)
+    assert np.abs(clouds[0].point_offsets).max() <= 0.5 + 1e-5
+    with torch.no_grad():
+        batched = network.point_logits(clouds)
+        alone = torch.cat([network.point_logits([cloud]) for cloud in clouds])
+    assert torch.allclose(batched, alone, atol=1e-5)
+    with pytest.raises(RuntimeError, match="points_forward"):
+        network.forward(network.prepare(clouds[:1])[0])

@@ -106,3 +106,18 @@ def test_far_points_voxelise_and_beyond_range_is_an_input_error() -> None:
     assert voxels.coordinates.tolist() == [[-500000, 500000, -10], [0, 0, 0], [500000, -500000, 15]]
     with pytest.raises(InputError, match="beyond"):
         voxelize(np.array([[3.0e5, 0.0, 0.0]], np.float32), 0.2)
+
+
+def test_offset_features_are_the_geometry_inside_each_voxel() -> None:
+    points = np.array([[0.05, 0.05, 0.05], [0.15, 0.05, 0.15], [0.31, 0.1, 0.1]], np.float32)
+    voxels = voxelize(points, 0.2, "occupancy_offsets", point_offsets=True)
+    assert voxels.features.shape == (2, 5)
+    # Voxel (0, 0, 0): points at 0.25 and 0.75 of an edge in x and z, 0.25 in y.
+    assert voxels.features[0] == pytest.approx([1.0, 0.0, -0.25, 0.0, 0.25], abs=1e-6)
+    assert voxels.features[1] == pytest.approx([1.0, 0.05, 0.0, 0.0, 0.0], abs=1e-6)
+    expected = [[-0.25, -0.25, -0.25], [0.25, -0.25, 0.25], [0.05, 0.0, 0.0]]
+    np.testing.assert_allclose(voxels.point_offsets, expected, atol=1e-5)
+    # Shifting the cloud by whole voxels (another mount height) changes no feature.
+    shifted = voxelize(points + np.float32(0.2 * 7), 0.2, "occupancy_offsets")
+    assert shifted.features == pytest.approx(voxels.features, abs=1e-5)
+    assert voxelize(points, 0.2, "occupancy").point_offsets is None

@@ -27,7 +27,9 @@ from husky_sim.cli.plan import DEFAULT_MAX_SNAP_M, add_goal_arguments, add_plan_
 from husky_sim.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
-EXPERIMENTS = ("controllers", "route", "campus", "obstacles", "courses")
+# husky_sim.sensors.lidar_models.MODEL_NAMES (stated here: the parser imports nothing heavy)
+LIDAR_MODELS = ("OS1-64", "OS1-128", "OS0-128", "VLP-16", "HDL-32E", "HDL-64E")
+EXPERIMENTS = ("controllers", "route", "campus", "obstacles", "courses", "sensors")
 CONTROLLER_MODES = ("kinematic", "physics")
 OBSTACLE_MODES = ("stop_and_plan", "continuous")  # husky_sim.experiments.obstacles.MODES
 COURSE_DIFFICULTIES = ("easy", "medium", "hard")  # husky_sim.courses.config
@@ -82,7 +84,17 @@ def build_parser() -> argparse.ArgumentParser:
     scan = verbs.add_parser("scan", help="one LiDAR scan from a pose, saved as .npz + PNG preview")
     scan.add_argument("--world", required=True, help=WORLD_HELP)
     scan.add_argument("--pose", required=True, help="sensor base pose X,Y,YAW_DEG (local metres)")
-    scan.add_argument("--columns", type=int, default=1024, choices=COLUMNS, help="LiDAR columns")
+    scan.add_argument(
+        "--columns", type=int, choices=COLUMNS, help="LiDAR columns (default the model's)"
+    )
+    scan.add_argument(
+        "--lidar", default="OS1-128", choices=LIDAR_MODELS, help="LiDAR model (default OS1-128)"
+    )
+    scan.add_argument(
+        "--mount-height",
+        type=float,
+        help="sensor height above the ground, m (default the Husky's mount, 0.7)",
+    )
     scan.add_argument("--out", default="scan.npz", help="output .npz (PNG preview beside it)")
     scan.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed")
 
@@ -108,7 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument(
         "--seeds",
         type=positive_int,
-        help="obstacles: seeded variants (default 1); courses: how many courses (default 50)",
+        help="obstacles: seeded variants (default 1); courses: how many courses (default 50); "
+        "sensors: worlds per held-out sensor set (default 20)",
+    )
+    experiment.add_argument(
+        "--model", help="sensors: traversability model file (default the shipped model)"
     )
     experiment.add_argument(
         "--first-seed",
@@ -455,6 +471,7 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".npz":
         raise InputError(f"--out: expected a .npz file name, got {args.out!r}")
+    import mujoco
     import numpy as np
 
     from husky_sim.recording.outputs import atomic_write_npz
@@ -465,10 +482,14 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     from husky_sim.sim.simulation import Simulation, StartPose
     from husky_sim.sim.world import build_world
 
-    config = LidarConfig(columns=args.columns)
+    mount = () if args.mount_height is None else (0.2, 0.0, args.mount_height)
+    if args.mount_height is not None and not 0.2 <= args.mount_height <= 3.0:
+        raise InputError(f"--mount-height: expected 0.2 to 3 m, got {args.mount_height:g}")
+    config = LidarConfig(model=args.lidar, columns=args.columns, mount_position=mount)
     sim = Simulation(build_world(world_config), start=StartPose(x, y, math.radians(yaw)))
     raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
     lidar = Lidar(config, sim.model, sim.semantics, sensor_rng(args.seed, "lidar"), raycaster)
+    mujoco.mj_forward(sim.model, sim.data)  # the site where the mount put it
     cloud = lidar.sample(sim.data)
     atomic_write_npz(
         out,
@@ -559,6 +580,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             scenario=scenario,
             jobs=args.jobs,
         )
+        passed = metrics["passed"]
+    elif args.name == "sensors":
+        from husky_sim.experiments.sensors import run_sensors_experiment
+
+        metrics = run_sensors_experiment(out, model_path=args.model, worlds=args.seeds or 20)
         passed = metrics["passed"]
     else:
         from husky_sim.experiments.campus import run_campus_experiment

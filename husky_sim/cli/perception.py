@@ -19,12 +19,12 @@ from pathlib import Path
 
 from husky_sim.errors import InputError
 
-PERCEPTION_VERBS: tuple[str, ...] = ("dataset", "train", "evaluate", "classify")
+PERCEPTION_VERBS: tuple[str, ...] = ("dataset", "train", "evaluate", "classify", "tune-geometric")
 DEFAULT_MODEL_OUT = "assets/models/traversability.pt"
 TRAVERSABLE_RGB = (95, 158, 160)  # the thesis' colours: cadet blue, not slate blue
 OBSTACLE_RGB = (106, 90, 205)
 COLUMNS: tuple[int, ...] = (512, 1024, 2048)  # LidarConfig.columns
-FEATURES: tuple[str, ...] = ("occupancy", "occupancy_height")  # voxels.FEATURE_CHOICES
+FEATURES: tuple[str, ...] = ("occupancy", "occupancy_height", "occupancy_offsets")  # voxels
 LOSSES: tuple[str, ...] = ("bce", "focal")  # training.LOSSES
 BACKENDS: tuple[str, ...] = ("cnn", "geometric", "ground_truth")  # traversability.BACKENDS
 
@@ -50,6 +50,40 @@ def add_perception_parsers(
     dataset.add_argument("--world-size", type=float, default=50.0, help="world side (m)")
     dataset.add_argument("--max-slope", type=float, default=20.0, help="label slope limit (deg)")
     dataset.add_argument(
+        "--sensors",
+        default="OS1-128",
+        help="LiDAR models drawn per scan, comma separated, or `all` (default OS1-128)",
+    )
+    dataset.add_argument(
+        "--mount-height",
+        type=float,
+        nargs="+",
+        default=[0.7],
+        metavar="M",
+        help="sensor height above the ground (m): one value, or min max drawn per scan",
+    )
+    dataset.add_argument(
+        "--noise-scale",
+        type=float,
+        nargs="+",
+        default=[1.0],
+        metavar="X",
+        help="multiplier of the model's range noise: one value, or min max (default 1)",
+    )
+    dataset.add_argument(
+        "--dropout",
+        type=float,
+        nargs="+",
+        default=[0.0],
+        metavar="F",
+        help="fraction of returns lost: one value, or min max (default 0)",
+    )
+    dataset.add_argument(
+        "--vegetation",
+        action="store_true",
+        help="add bushes, hedges, tall grass (hiding rocks), curbs and ditches to the worlds",
+    )
+    dataset.add_argument(
         "--quiet", action="store_true", help="no progress bar (there is none off a terminal)"
     )
 
@@ -67,7 +101,12 @@ def add_perception_parsers(
         "--small-obstacle-weight",
         type=float,
         default=1.0,
-        help="loss weight of rock and box points (default 1)",
+        help="loss weight of rock, box and curb points (default 1)",
+    )
+    train.add_argument(
+        "--point-head",
+        action="store_true",
+        help="score each point from its voxel's feature and its offset in the voxel",
     )
     train.add_argument("--max-minutes", type=float, default=30.0, help="wall-clock budget")
     train.add_argument("--threads", type=int, default=1, help="torch threads (1: shared CPU)")
@@ -77,6 +116,19 @@ def add_perception_parsers(
     evaluate.add_argument("--model", help="model file (default the shipped model)")
     evaluate.add_argument("--threshold", type=float, help="decision threshold (default model's)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+
+    tune = verbs.add_parser(
+        "tune-geometric", help="tune the geometric baseline on a dataset's training worlds"
+    )
+    tune.add_argument("--data", required=True, help="dataset folder")
+    tune.add_argument("--seed", type=int, default=0, help="train/validation/test split seed")
+    tune.add_argument("--max-scans", type=int, default=0, help="use at most this many (0: all)")
+    tune.add_argument(
+        "--small-obstacle-weight",
+        type=int,
+        default=5,
+        help="rock, box and curb points count this many times (default 5, the CNN's)",
+    )
 
     classify = verbs.add_parser("classify", help="classify one scan (.npz, .pcd or .ply)")
     classify.add_argument("--scan", required=True, help="scan from `husky-sim scan`, or a cloud")
@@ -94,6 +146,7 @@ def run_perception_command(args: argparse.Namespace) -> int:
         "train": _train,
         "evaluate": _evaluate,
         "classify": _classify,
+        "tune-geometric": _tune_geometric,
     }
     if args.verb not in handlers:
         raise InputError(f"verb: expected one of {', '.join(PERCEPTION_VERBS)}, got {args.verb!r}")
@@ -123,6 +176,11 @@ def _dataset(args: argparse.Namespace) -> int:
         columns=args.columns,
         world_size=args.world_size,
         max_slope=math.radians(args.max_slope),
+        sensors=sensor_names(args.sensors),
+        mount_height=_range("--mount-height", args.mount_height),
+        noise_scale=_range("--noise-scale", args.noise_scale),
+        dropout=_range("--dropout", args.dropout),
+        vegetation=args.vegetation,
     )
     manifest = generate_dataset(config, args.out, progress=not args.quiet)
     print(
@@ -131,6 +189,34 @@ def _dataset(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out}/ (manifest.json, {len(manifest['shards'])} shards)")
     return 0
+
+
+def sensor_names(text: str) -> tuple[str, ...]:
+    """`--sensors`: comma-separated LiDAR model names, or `all`; each checked."""
+    from husky_sim.sensors.lidar_models import MODEL_NAMES, lidar_model
+
+    if text.strip() == "all":
+        return tuple(MODEL_NAMES)
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names:
+        raise InputError(f"--sensors: expected model names or `all`, got {text!r}")
+    for name in names:
+        try:
+            lidar_model(name)
+        except InputError:
+            known = ", ".join(MODEL_NAMES)
+            raise InputError(f"--sensors: unknown LiDAR model {name!r} (known: {known})") from None
+    return names
+
+
+def _range(flag: str, values: list[float]) -> tuple[float, float]:
+    """One value (a fixed one) or [min, max], finite, min <= max."""
+    if len(values) not in (1, 2) or not all(math.isfinite(value) for value in values):
+        raise InputError(f"{flag}: expected one value or min max, got {values}")
+    low, high = values[0], values[-1]
+    if low > high:
+        raise InputError(f"{flag}: expected min <= max, got {low:g} {high:g}")
+    return (low, high)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -153,6 +239,7 @@ def _train(args: argparse.Namespace) -> int:
         loss=args.loss,
         learning_rate=args.learning_rate,
         small_obstacle_weight=args.small_obstacle_weight,
+        point_head=args.point_head,
         max_minutes=args.max_minutes,
         threads=args.threads,
     )
@@ -169,12 +256,16 @@ def _train(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from husky_sim.perception.dataset import iter_scans
-    from husky_sim.perception.training import evaluate_scans
+    from husky_sim.perception.training import evaluate_by_sensor, evaluate_scans
     from husky_sim.perception.traversability import TraversabilityClassifier
 
     classifier = TraversabilityClassifier(args.model, "cnn", args.threshold)
     scans = list(iter_scans(args.data))
     result = evaluate_scans(scans, classifier.network, classifier.threshold)
+    by_sensor = {}
+    if len({scan.sensor for scan in scans}) > 1:
+        by_sensor = evaluate_by_sensor(scans, classifier.network, classifier.threshold)
+        result["by_sensor"] = by_sensor
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:
@@ -182,6 +273,42 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(f"threshold {result['threshold']:.4f}")
         print(_table(result))
         print(f"CNN classify median {result['cnn_ms_median']:.1f} ms per scan")
+        for name, row in by_sensor.items():
+            low, high = row["mount_height_m"]
+            print(f"\n{name} ({row['scans']} scans, mount {low:.2f}-{high:.2f} m)")
+            print(_table(row))
+    return 0
+
+
+def _tune_geometric(args: argparse.Namespace) -> int:
+    import math as _math
+
+    from husky_sim.perception.dataset import iter_scans, read_manifest
+    from husky_sim.perception.geometric_tuning import tune_geometric
+    from husky_sim.perception.training import split_worlds
+    from husky_sim.progress import progress_print
+
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.max_scans < 0:
+        raise InputError(f"--max-scans: expected 0 or a positive count, got {args.max_scans}")
+    manifest = read_manifest(args.data)
+    seeds = [shard["world_seed"] for shard in manifest["shards"]]
+    splits = split_worlds(seeds, args.seed, 0.1, 0.1)
+    scans = list(iter_scans(args.data, set(splits["train"])))
+    if args.max_scans:
+        scans = scans[: args.max_scans]
+    if args.small_obstacle_weight < 1:
+        weight = args.small_obstacle_weight
+        raise InputError(f"--small-obstacle-weight: expected a positive integer, got {weight}")
+    config, counts, _ = tune_geometric(
+        scans, small_obstacle_weight=args.small_obstacle_weight, log=progress_print
+    )
+    weighted = f"F1 {counts.f1:.4f} (small obstacles x{args.small_obstacle_weight})"
+    print(f"{len(scans)} training scans of {len(splits['train'])} worlds: {weighted}")
+    for name, value in vars(config).items():
+        shown = f"{_math.degrees(value):g} deg" if name == "max_slope" else f"{value:g} m"
+        print(f"  {name}: {shown}")
     return 0
 
 
@@ -191,7 +318,7 @@ def _table(result: dict) -> str:
         "| classifier | precision | recall | F1 | IoU | accuracy |",
         "|---|---|---|---|---|---|",
     ]
-    for name in ("cnn", "geometric"):
+    for name in ("cnn", "geometric", "geometric_tuned"):
         if name in result:
             row = result[name]
             values = " | ".join(

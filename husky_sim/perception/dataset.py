@@ -1,13 +1,16 @@
-"""Simulation-labelled LiDAR datasets for traversability: random seeded worlds, OS1-128 scans.
+"""Simulation-labelled LiDAR datasets for traversability: random seeded worlds, scans of
+randomised LiDARs (model, mount height, range noise, dropout: DatasetConfig).
 
 Every world is drawn from one child seed of the dataset seed (`world_seeds`): terrain flat or
 fractal (peak-to-peak amplitude and spectral roughness varied), a grass, road or ground surface,
-and scatter of every obstacle class (walls, buildings, trees, cars, rocks, boxes) at varied sizes
-and densities, plus ramps whose slopes straddle the 20 deg ground-truth limit. The robot is
-posed along a random drivable line, at random free spots and close to obstacles; from each pose
-the LiDAR casts one full sweep and labels every point: traversable = a ground-class geom (terrain
-or ramp) whose slope is within `max_slope` (the LiDAR's own ground truth: a ramp's face, or the
-terrain smoothed at robot scale, `LidarConfig.slope_scale_m`), else not.
+and scatter of every obstacle class (walls, buildings, trees, cars, rocks, boxes) at varied
+sizes and densities, plus ramps whose slopes straddle the 20 deg ground-truth limit; optionally
+vegetation (bushes, hedges, tall grass hiding rocks) and ground features (curbs, ditches). The
+robot is posed along a random drivable line, at random free spots and close to obstacles; from
+each pose the LiDAR casts one full sweep and labels every point: traversable = a ground-class
+geom (terrain or ramp) whose slope is within `max_slope` (the LiDAR's own ground truth: a ramp's
+face, or the terrain smoothed at robot scale, `LidarConfig.slope_scale_m`), or a return from
+tall grass (porous: husky_sim.sensors.tall_grass), else not.
 
 On disk, one compressed shard per world (`world_0003.npz`) holding its scans concatenated:
 
@@ -18,6 +21,8 @@ On disk, one compressed shard per world (`world_0003.npz`) holding its scans con
     scan_offsets    int64 (S + 1,)  scan s is rows scan_offsets[s]:scan_offsets[s + 1]
     poses           float64 (S, 3)  robot start pose x, y (m, local ENU), yaw (rad)
     sensor_position float64 (S, 3), sensor_rotation float64 (S, 3, 3): world-from-sensor
+    sensor          str (S,)        LiDAR model of each scan (lidar_models; absent: OS1-128)
+    mount_height    float64 (S,)    m, the sensor above the ground at rest (absent: 0.7)
     world_seed      int64 ()        the seed the world was drawn from
 
 and `manifest.json`: dataset seed, config, per-shard world seeds and counts, class balance.
@@ -37,7 +42,7 @@ from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.progress import progress_bar
 from husky_sim.sim.semantics import CLASS_NAMES
-from husky_sim.sim.world_config import ScatterConfig, TerrainConfig, WorldConfig
+from husky_sim.sim.world_config import ObstacleConfig, ScatterConfig, TerrainConfig, WorldConfig
 
 MANIFEST = "manifest.json"
 DATASET_FORMAT = "husky-sim-traversability-dataset-1"
@@ -55,7 +60,15 @@ _MAX_COUNT = {"wall": 6, "building": 3, "tree": 14, "car": 5, "rock": 18, "box":
 
 @dataclass(frozen=True)
 class DatasetConfig:
-    """What to generate: worlds x scans, the LiDAR resolution, world size and label limit."""
+    """What to generate: worlds x scans, the LiDAR (model, mount, noise, dropout), the worlds'
+    size and vegetation, and the label limit.
+
+    Every scan draws its own sensor from `sensors` (uniformly), its mount height uniformly in
+    `mount_height` (m above the ground, at the default x = 0.2 m on the robot's axis), a
+    multiplier of the model's range noise in `noise_scale` and a dropout fraction in `dropout`.
+    The defaults are the single OS1-128 at 0.7 m the first datasets used. `columns` applies to
+    the Ouster models; the Velodyne models take their own (lidar_models).
+    """
 
     worlds: int = constrained(40, positive=True)
     scans_per_world: int = constrained(4, positive=True)
@@ -63,10 +76,35 @@ class DatasetConfig:
     columns: int = constrained(1024, choices=(512, 1024, 2048))
     world_size: float = constrained(50.0, min=20.0, max=200.0)  # m, square side
     max_slope: float = constrained(math.radians(20.0), unit="deg", min=1.0, max=89.0)  # rad
+    sensors: tuple[str, ...] = ("OS1-128",)
+    mount_height: tuple[float, ...] = constrained((0.7, 0.7), min=0.2, max=3.0, length=2)  # m
+    noise_scale: tuple[float, ...] = constrained((1.0, 1.0), min=0.0, max=10.0, length=2)
+    dropout: tuple[float, ...] = constrained((0.0, 0.0), min=0.0, max=0.9, length=2)
+    vegetation: bool = False  # bushes, hedges, tall grass (rocks in it), curbs and ditches
 
     def __post_init__(self) -> None:
+        from husky_sim.sensors.lidar_models import lidar_model
+
         if self.columns not in (512, 1024, 2048):
             raise InputError(f"columns: expected 512, 1024 or 2048, got {self.columns}")
+        if not self.sensors:
+            raise InputError("sensors: expected at least one LiDAR model, got none")
+        for name in self.sensors:
+            try:
+                lidar_model(name)
+            except InputError as error:
+                raise InputError(f"sensors: {error}") from None
+        limits = {"mount_height": (0.2, 3.0), "noise_scale": (0.0, 10.0), "dropout": (0.0, 0.9)}
+        for field, (least, most) in limits.items():
+            low, high = getattr(self, field)
+            if not (least <= low <= most and least <= high <= most):
+                raise InputError(
+                    f"{field}: expected values in [{least:g}, {most:g}], got [{low:g}, {high:g}]"
+                )
+            if low > high:
+                raise InputError(
+                    f"{field}: expected [min, max] with min <= max, got [{low}, {high}]"
+                )
 
 
 def world_seeds(config: DatasetConfig) -> list[int]:
@@ -75,8 +113,11 @@ def world_seeds(config: DatasetConfig) -> list[int]:
     return [int(state.generate_state(1)[0]) for state in sequence.spawn(config.worlds)]
 
 
-def random_world(world_seed: int, size: float = 50.0) -> WorldConfig:
-    """A random world (terrain, surface, scatter of every class, ramps) drawn from `world_seed`."""
+def random_world(world_seed: int, size: float = 50.0, vegetation: bool = False) -> WorldConfig:
+    """A random world (terrain, surface, scatter of every class, ramps) drawn from `world_seed`;
+    with `vegetation`, also bushes, hedges, tall grass with rocks hidden in it, curbs and
+    ditches (`vegetation_obstacles`, from a stream of its own: the rest of the world is the
+    same with or without)."""
     rng = np.random.default_rng([world_seed, 0])
     half = size / 2.0
     flat = rng.random() < 0.3
@@ -93,14 +134,61 @@ def random_world(world_seed: int, size: float = 50.0) -> WorldConfig:
         count = int(rng.binomial(_MAX_COUNT[kind], density))
         scatter.append(ScatterConfig(kind, count, region, low, high, spacing=1.5))  # type: ignore[arg-type]
     scatter.extend(_ramps(rng, region))
+    obstacles = (
+        vegetation_obstacles(np.random.default_rng([world_seed, 2]), half) if vegetation else ()
+    )
     return WorldConfig(
         name=f"dataset-{world_seed}",
         size=(size, size),
         seed=int(rng.integers(0, 2**31 - 1)),
         terrain=terrain,
+        obstacles=obstacles,
         scatter=tuple(scatter),
         keepout=((0.0, 0.0, 2.0),),
     )
+
+
+# Per kind of vegetation or ground feature: (most per world, extents min, extents max), extents
+# as world_config.DEFAULT_SIZES: [length, width, height] (a ditch's height is its depth).
+_VEGETATION: dict[str, tuple[int, tuple[float, float, float], tuple[float, float, float]]] = {
+    "tall_grass": (6, (2.0, 2.0, 0.3), (9.0, 7.0, 1.0)),
+    "bush": (10, (0.6, 0.6, 0.4), (2.5, 2.2, 1.8)),
+    "hedge": (3, (3.0, 0.6, 0.7), (12.0, 1.3, 2.2)),
+    "curb": (4, (3.0, 0.15, 0.08), (12.0, 0.35, 0.25)),
+    "ditch": (2, (4.0, 0.6, 0.25), (12.0, 1.6, 0.7)),
+}
+
+
+def vegetation_obstacles(rng: np.random.Generator, half: float) -> tuple[ObstacleConfig, ...]:
+    """Vegetation and ground features at random places in a square of half side `half` (m),
+    kept 3 m clear of the origin (the keep-out circle) and 2 m inside the edge: tall-grass
+    patches (each with 0-2 rocks of 0.2-0.5 m hidden in it), bushes, hedges, curbs, ditches."""
+    obstacles: list[ObstacleConfig] = []
+    density = rng.uniform(0.3, 1.0)
+    for kind, (most, low, high) in _VEGETATION.items():
+        for _ in range(int(rng.binomial(most, density))):
+            extents = tuple(float(v) for v in rng.uniform(low, high))
+            reach = 0.5 * math.hypot(extents[0], extents[1])
+            for _attempt in range(20):
+                x, y = rng.uniform(-half + 2.0 + reach, half - 2.0 - reach, 2)
+                if math.hypot(x, y) > 3.0 + reach:
+                    break
+            else:
+                continue
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            obstacles.append(ObstacleConfig(kind, (float(x), float(y)), yaw, extents))  # type: ignore[arg-type]
+            if kind != "tall_grass":
+                continue
+            along, across = (
+                np.array([math.cos(yaw), math.sin(yaw)]),
+                np.array([-math.sin(yaw), math.cos(yaw)]),
+            )
+            for _rock in range(int(rng.integers(0, 3))):
+                u, v = rng.uniform(-0.4, 0.4, 2) * extents[:2]
+                rx, ry = np.array([x, y]) + u * along + v * across
+                size = tuple(float(e) for e in rng.uniform((0.2, 0.2, 0.15), (0.5, 0.45, 0.45)))
+                obstacles.append(ObstacleConfig("rock", (float(rx), float(ry)), yaw, size))
+    return tuple(obstacles)
 
 
 def _ramps(rng: np.random.Generator, region: tuple[float, ...]) -> list[ScatterConfig]:
@@ -137,7 +225,8 @@ def scan_poses(
     """
     half_x, half_y = world.config.half_extent
     margin = 3.0
-    obstacles = [(o.x, o.y, o.footprint_radius) for o in world.obstacles]
+    # Tall grass is driven through: poses in it are wanted.
+    obstacles = [(o.x, o.y, o.footprint_radius) for o in world.obstacles if o.type != "tall_grass"]
 
     def free(x: float, y: float, gap: float) -> bool:
         return all(math.hypot(x - ox, y - oy) > radius + gap for ox, oy, radius in obstacles)
@@ -173,27 +262,73 @@ def scan_poses(
     return poses
 
 
+def scan_sensors(config: DatasetConfig, world_seed: int) -> list[ScanSensor]:
+    """The sensor of every scan of a world (drawn from its own stream: the poses and the world
+    do not depend on it)."""
+    rng = np.random.default_rng([world_seed, 3])
+    sensors = []
+    for _ in range(config.scans_per_world):
+        name = config.sensors[int(rng.integers(len(config.sensors)))]
+        sensors.append(
+            ScanSensor(
+                name,
+                float(rng.uniform(*config.mount_height)),
+                float(rng.uniform(*config.noise_scale)),
+                float(rng.uniform(*config.dropout)),
+            )
+        )
+    return sensors
+
+
+@dataclass(frozen=True)
+class ScanSensor:
+    """The LiDAR of one scan: model name, mount height (m), range-noise multiplier, dropout."""
+
+    model: str
+    mount_height: float
+    noise_scale: float
+    dropout: float
+
+    def lidar_config(self, config: DatasetConfig):
+        """The LidarConfig of this scan (Ouster models at the dataset's columns)."""
+        from husky_sim.sensors.lidar_config import LidarConfig
+        from husky_sim.sensors.lidar_models import lidar_model
+
+        model = lidar_model(self.model)
+        columns = config.columns if self.model.startswith("OS") else model.default_columns()
+        return LidarConfig(
+            model=self.model,
+            columns=columns,
+            max_slope=config.max_slope,
+            range_noise_m=model.range_noise_m * self.noise_scale,
+            dropout=self.dropout,
+            mount_position=(0.2, 0.0, self.mount_height),
+        )
+
+
 def generate_world_scans(config: DatasetConfig, world_seed: int) -> dict[str, np.ndarray]:
     """Build one random world and cast `scans_per_world` labelled sweeps: a shard's arrays."""
-    from husky_sim.sensors.lidar import Lidar, LidarConfig
+    import mujoco
+
+    from husky_sim.sensors.lidar import Lidar
     from husky_sim.sensors.raycast import Raycaster
     from husky_sim.sensors.suite import sensor_rng
     from husky_sim.sim.simulation import Simulation, StartPose
     from husky_sim.sim.world import build_world
 
-    world = build_world(random_world(world_seed, config.world_size))
+    world = build_world(random_world(world_seed, config.world_size, config.vegetation))
     poses = scan_poses(world, config.scans_per_world, np.random.default_rng([world_seed, 1]))
+    sensors = scan_sensors(config, world_seed)
     sim = Simulation(world, start=StartPose(*poses[0]))
     raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
-    lidar_config = LidarConfig(columns=config.columns, max_slope=config.max_slope)
-    lidar = Lidar(
-        lidar_config, sim.model, sim.semantics, sensor_rng(world_seed, "lidar"), raycaster
-    )
+    rng = sensor_rng(world_seed, "lidar")
     clouds, positions, rotations = [], [], []
-    for index, pose in enumerate(poses):
+    for index, (pose, sensor) in enumerate(zip(poses, sensors, strict=True)):
         if index > 0:
             sim.start = StartPose(*pose)
             sim.reset()
+        lidar = Lidar(sensor.lidar_config(config), sim.model, sim.semantics, rng, raycaster)
+        mujoco.mj_forward(sim.model, sim.data)  # the site where this scan's mount put it
         cloud = lidar.sample(sim.data)
         clouds.append(cloud.points)
         positions.append(cloud.sensor_position)
@@ -209,6 +344,8 @@ def generate_world_scans(config: DatasetConfig, world_seed: int) -> dict[str, np
         "poses": np.asarray(poses, dtype=np.float64),
         "sensor_position": np.asarray(positions, dtype=np.float64),
         "sensor_rotation": np.asarray(rotations, dtype=np.float64),
+        "sensor": np.asarray([sensor.model for sensor in sensors]),
+        "mount_height": np.asarray([sensor.mount_height for sensor in sensors]),
         "world_seed": np.asarray(world_seed, dtype=np.int64),
     }
 
@@ -221,7 +358,16 @@ def _shard_summary(arrays: dict[str, np.ndarray]) -> dict[str, object]:
         "points": int(arrays["traversable"].size),
         "traversable_points": int(np.count_nonzero(arrays["traversable"])),
         "class_points": {CLASS_NAMES[int(k)]: int(c) for k, c in zip(labels, counts, strict=True)},
+        "sensors": [str(name) for name in arrays["sensor"]],
+        "mount_heights": [round(float(h), 3) for h in arrays["mount_height"]],
     }
+
+
+def config_record(config: DatasetConfig) -> dict:
+    """The config as the manifest stores it (JSON types; the slope limit in degrees)."""
+    record = json.loads(json.dumps(asdict(config)))
+    record["max_slope_deg"] = math.degrees(record.pop("max_slope"))
+    return record
 
 
 def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool = True) -> dict:
@@ -248,11 +394,9 @@ def generate_dataset(config: DatasetConfig, out_dir: str | Path, progress: bool 
     for shard in shards:
         for name, count in shard["class_points"].items():
             class_points[name] = class_points.get(name, 0) + count
-    config_dict = asdict(config)
-    config_dict["max_slope_deg"] = math.degrees(config_dict.pop("max_slope"))
     manifest = {
         "format": DATASET_FORMAT,
-        "config": config_dict,
+        "config": config_record(config),
         "world_seeds": seeds,
         "scans": sum(shard["scans"] for shard in shards),
         "points": points,
@@ -272,6 +416,8 @@ class Scan:
     xyz: np.ndarray  # float32 (N, 3)
     traversable: np.ndarray  # bool (N,)
     label: np.ndarray  # int16 (N,)
+    sensor: str = "OS1-128"  # LiDAR model (shards written before sensors were drawn: OS1-128)
+    mount_height: float = 0.7  # m above the ground
 
 
 def read_manifest(data_dir: str | Path) -> dict:
@@ -298,11 +444,21 @@ def read_shard(path: str | Path) -> list[Scan]:
             offsets = shard["scan_offsets"]
             seed = int(shard["world_seed"])
             xyz, traversable, label = shard["xyz"], shard["traversable"], shard["label"]
+            scans = offsets.size - 1
+            sensors = shard["sensor"] if "sensor" in shard else np.full(scans, "OS1-128")
+            heights = shard["mount_height"] if "mount_height" in shard else np.full(scans, 0.7)
     except (OSError, KeyError, ValueError) as error:
         raise InputError(f"{path}: unreadable dataset shard ({type(error).__name__})") from None
     return [
-        Scan(seed, xyz[start:end], traversable[start:end], label[start:end])
-        for start, end in zip(offsets[:-1], offsets[1:], strict=True)
+        Scan(
+            seed,
+            xyz[start:end],
+            traversable[start:end],
+            label[start:end],
+            str(sensors[index]),
+            float(heights[index]),
+        )
+        for index, (start, end) in enumerate(zip(offsets[:-1], offsets[1:], strict=True))
     ]
 
 

@@ -104,3 +104,15 @@ class GeometricClassifier:
         lowest = minimum_filter(ground.reshape(shape), size=2 * reach + 1, mode="nearest")
         limit = config.step_threshold + math.tan(config.max_slope) * config.ground_radius
         return heights - lowest.reshape(-1)[flat] <= limit
+
+
+# The baseline tuned for F1 on training worlds (`husky-sim tune-geometric --data
+# data/traversability --max-scans 120`, geometric_tuning: 120 scans of the training split of
+# the randomised-sensor dataset, rock, box and curb points counted 5 times as in the CNN's
+# loss, max_slope held at the label's 20 deg): weighted training F1 0.925, from 0.904 with the
+# defaults. It is the comparison the CNN is held to beside the defaults. The defaults stay the
+# navigator's: the tuned step (0.25 m) lets curbs and low rocks through, and its 0.5 m ground
+# radius calls the middle of a car roof seen without its sides ground (tests/test_geometric.py).
+TUNED_GEOMETRIC = GeometricConfig(
+    cell_size=0.1, step_threshold=0.25, slope_margin=0.12, ground_radius=0.5
+)

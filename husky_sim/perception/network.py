@@ -7,7 +7,8 @@ stride-2 encoder stages, ConvNeXt-inspired residual blocks
 
 (the convolution runs on channels / bottleneck_divisor, as TeNeXt's planes / 4), a decoder of
 stride-2 transposed convolutions with skip connections from the encoder, and a per-voxel linear
-head whose sigmoid is the traversable probability. Voxel results are sliced back to the points.
+head whose sigmoid is the traversable probability, sliced back to the points; or (`point_head`)
+a two-layer head per point on its voxel's feature and its own offset inside the voxel.
 
 Differences from TeNeXt, all configurable: 3^3 instead of 7^3 kernels, 16-128 instead of 32-256
 channels, skips at every stride instead of strides 8 and 4 only, and skips added instead of
@@ -70,6 +71,10 @@ class NetworkConfig:
     block_kernel_size: int = constrained(3, positive=True)  # odd
     bottleneck_divisor: int = constrained(4, positive=True)
     sampling_kernel_size: int = constrained(2, positive=True)  # stride-2 down/up convolutions
+    # Per-point head: each point's decoder feature (its voxel's) with the point's own offset
+    # inside the voxel, through a two-layer MLP (ReLU between); points of one voxel may then
+    # differ (a curb's top and the ground beside it). False: the first models' per-voxel head.
+    point_head: bool = False
 
     def __post_init__(self) -> None:
         for name in ("stem_kernel_size", "block_kernel_size"):
@@ -247,10 +252,40 @@ class TraversabilityNetwork(torch.nn.Module):
             blocks = config.decoder_blocks[index]
             self.decoder.append(_stage(channels + skip, channels, blocks, config, generator))
             previous = channels
-        self.head = _linear(previous, 1, True, generator)
+        if config.point_head:
+            self.point_hidden = _linear(previous + 3, previous, True, generator)
+            self.head = _linear(previous, 1, True, generator)
+        else:
+            self.head = _linear(previous, 1, True, generator)
 
     def forward(self, tensor: SparseTensor) -> torch.Tensor:
-        """Traversable logits (N_voxels,) for the level-0 voxels of `tensor`, in its row order."""
+        """Traversable logits (N_voxels,) for the level-0 voxels of `tensor`, in its row order
+        (the per-voxel head; with `point_head`, use `points_forward`)."""
+        if self.config.point_head:
+            raise RuntimeError("forward: a point-head network scores points (points_forward)")
+        return self.head(self.features(tensor)).squeeze(1)
+
+    def points_forward(
+        self, tensor: SparseTensor, point_rows: torch.Tensor, point_offsets: torch.Tensor | None
+    ) -> torch.Tensor:
+        """Traversable logits (N_points,): each point's voxel row in `point_rows`; with
+        `point_head`, its offset inside the voxel (N_points, 3) in voxel edges, -0.5 .. 0.5."""
+        features = self.features(tensor)
+        if not self.config.point_head:
+            return self.head(features).squeeze(1)[point_rows]
+        if point_offsets is None:
+            raise ValueError("points_forward: a point-head network needs the point offsets")
+        # point_hidden([feature, offset]) = W_f feature + W_o offset + b, with W_f feature
+        # taken once per voxel (3x fewer rows than points), then ReLU (GELU's erf on every
+        # point's channels cost 20 ms per 100k-point scan, measured; ReLU 1 ms).
+        channels = features.shape[1]
+        weight = self.point_hidden.weight
+        per_voxel = torch.addmm(self.point_hidden.bias, features, weight[:, :channels].T)
+        hidden = per_voxel[point_rows].addmm_(point_offsets, weight[:, channels:].T)
+        return self.head(torch.relu_(hidden)).squeeze(1)
+
+    def features(self, tensor: SparseTensor) -> torch.Tensor:
+        """The decoder's last features (N_voxels, C) for the level-0 voxels of `tensor`."""
         output = self.stem(tensor)
         skips = [output]
         for down, stage in zip(self.downs, self.encoder, strict=True):
@@ -265,11 +300,12 @@ class TraversabilityNetwork(torch.nn.Module):
                 else:
                     output = output.with_features(torch.cat([output.features, skip], 1))
             output = stage(output)
-        return self.head(output.features).squeeze(1)
+        return output.features
 
     def voxelize(self, points: np.ndarray) -> Voxelization:
         """Voxelise a cloud (structured or (N, 3) xyz, metres, sensor frame) as configured."""
-        return voxelize(points, self.config.voxel_size, self.config.input_features)
+        config = self.config
+        return voxelize(points, config.voxel_size, config.input_features, config.point_head)
 
     def prepare(self, clouds: Sequence[Voxelization]) -> tuple[SparseTensor, torch.Tensor]:
         """One batched tensor for several voxelised clouds, and the point->row map of all points.
@@ -290,7 +326,7 @@ class TraversabilityNetwork(torch.nn.Module):
     def point_logits(self, clouds: Sequence[Voxelization]) -> torch.Tensor:
         """Per-point logits (sum N,) of voxelised clouds, differentiable (for training)."""
         tensor, point_rows = self.prepare(clouds)
-        return self.forward(tensor)[point_rows]
+        return self.points_forward(tensor, point_rows, _offsets(clouds))
 
     def classify(self, points: np.ndarray) -> np.ndarray:
         """Traversable probability (N,) float32 of every point of one cloud (sensor frame).
@@ -302,7 +338,10 @@ class TraversabilityNetwork(torch.nn.Module):
         if cloud.point_count == 0:
             return np.zeros(0, dtype=np.float32)
         with torch.inference_mode():
-            tensor, _ = self.prepare([cloud])
+            tensor, point_rows = self.prepare([cloud])
+            if self.config.point_head:
+                logits = self.points_forward(tensor, point_rows, _offsets([cloud]))
+                return torch.sigmoid(logits).numpy().astype(np.float32, copy=False)
             probabilities = torch.sigmoid(self.forward(tensor)).numpy()
         return probabilities[cloud.point_to_voxel].astype(np.float32, copy=False)
 
@@ -334,6 +373,13 @@ class TraversabilityNetwork(torch.nn.Module):
             first = str(error).strip().splitlines()[0] if str(error).strip() else type(error)
             raise InputError(f"{prefix}state_dict does not match the config: {first}") from None
         return network.eval()
+
+
+def _offsets(clouds: Sequence[Voxelization]) -> torch.Tensor | None:
+    """The clouds' per-point offsets inside their voxels, concatenated (None without them)."""
+    if any(cloud.point_offsets is None for cloud in clouds):
+        return None
+    return torch.from_numpy(np.concatenate([cloud.point_offsets for cloud in clouds]))
 
 
 def _plain(value: Any) -> Any:

@@ -26,7 +26,7 @@ import torch.nn.functional as functional
 from husky_sim.config import constrained
 from husky_sim.errors import InputError
 from husky_sim.perception.dataset import Scan, iter_scans, read_manifest
-from husky_sim.perception.geometric import GeometricClassifier
+from husky_sim.perception.geometric import TUNED_GEOMETRIC, GeometricClassifier
 from husky_sim.perception.network import NetworkConfig, TraversabilityNetwork, save_network
 from husky_sim.perception.scores import ConfusionCounts, best_f1_threshold, score
 from husky_sim.perception.voxels import FEATURE_CHOICES, Voxelization
@@ -55,6 +55,7 @@ class TrainingConfig:
     test_fraction: float = constrained(0.1, min=0.0, max=0.5)
     max_minutes: float = constrained(30.0, positive=True)
     threads: int = constrained(1, positive=True)  # torch threads; 2 thrash on a busy 2-core box
+    point_head: bool = False  # NetworkConfig.point_head: score points, not voxels
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -114,13 +115,14 @@ class _Prepared:
     weight: torch.Tensor  # float32 (N,), per-point loss weight
 
 
-SMALL_OBSTACLES = ("rock", "box")
+# Low or small obstacles whose tops look like terrain bumps at 0.2 m voxels.
+SMALL_OBSTACLES = ("rock", "box", "curb")
 
 
 def _prepare(
     network: TraversabilityNetwork, scans: Sequence[Scan], small_obstacle_weight: float = 1.0
 ) -> list[_Prepared]:
-    small = np.array([CLASS_IDS[name] for name in SMALL_OBSTACLES])
+    small = np.array([CLASS_IDS[name] for name in SMALL_OBSTACLES if name in CLASS_IDS])
     return [
         _Prepared(
             network.voxelize(scan.xyz),
@@ -202,33 +204,68 @@ def evaluate_scans(
     network: TraversabilityNetwork | None,
     threshold: float,
     geometric: GeometricClassifier | None = None,
+    tuned_geometric: GeometricClassifier | None = None,
 ) -> dict[str, Any]:
-    """Scores of the network (at `threshold`) and of the geometric baseline over `scans`.
+    """Scores of the network (at `threshold`) and of the geometric baselines over `scans`: the
+    hand-set one (`geometric`, default GeometricConfig(), the navigator's) and the one tuned on
+    training worlds (`tuned_geometric`, default geometric.TUNED_GEOMETRIC).
 
-    Returns {"scans", "points", "cnn": {...}, "geometric": {...}, "cnn_ms_median"}; a scorer
-    left out (None) is left out of the result.
+    Returns {"scans", "points", "cnn": {...}, "geometric": {...}, "geometric_tuned": {...},
+    "cnn_ms_median", "geometric_ms_median", "geometric_tuned_ms_median"}; without a network
+    the CNN's entries are left out.
     """
-    geometric = geometric if geometric is not None else GeometricClassifier()
-    cnn_counts, geometric_counts, timings = ConfusionCounts(), ConfusionCounts(), []
+    baselines = {
+        "geometric": geometric if geometric is not None else GeometricClassifier(),
+        "geometric_tuned": tuned_geometric
+        if tuned_geometric is not None
+        else GeometricClassifier(TUNED_GEOMETRIC),
+    }
+    cnn_counts, timings = ConfusionCounts(), []
+    counts = dict.fromkeys(baselines, ConfusionCounts())
+    baseline_timings: dict[str, list[float]] = {name: [] for name in baselines}
     for scan in scans:
         if network is not None:
             start = time.perf_counter()
             probabilities = network.classify(scan.xyz)
             timings.append(1000.0 * (time.perf_counter() - start))
             cnn_counts = cnn_counts + score(probabilities, scan.traversable, threshold)
-        geometric_counts = geometric_counts + ConfusionCounts.from_predictions(
-            geometric.traversable(scan.xyz), scan.traversable
-        )
+        for name, baseline in baselines.items():
+            start = time.perf_counter()
+            flags = baseline.traversable(scan.xyz)
+            baseline_timings[name].append(1000.0 * (time.perf_counter() - start))
+            counts[name] = counts[name] + ConfusionCounts.from_predictions(flags, scan.traversable)
     result: dict[str, Any] = {
         "scans": len(scans),
         "points": int(sum(scan.xyz.shape[0] for scan in scans)),
-        "geometric": geometric_counts.as_dict(),
     }
+    for name in baselines:
+        result[name] = counts[name].as_dict()
+        result[f"{name}_ms_median"] = float(np.median(baseline_timings[name])) if scans else 0.0
     if network is not None:
         result["cnn"] = cnn_counts.as_dict()
         result["cnn_ms_median"] = float(np.median(timings)) if timings else 0.0
         result["threshold"] = threshold
     return result
+
+
+def evaluate_by_sensor(
+    scans: Sequence[Scan],
+    network: TraversabilityNetwork | None,
+    threshold: float,
+    geometric: GeometricClassifier | None = None,
+) -> dict[str, dict[str, Any]]:
+    """evaluate_scans per LiDAR model (sorted by name), each result with the range of mount
+    heights (m) of its scans as "mount_height_m": [min, max]."""
+    groups: dict[str, list[Scan]] = {}
+    for scan in scans:
+        groups.setdefault(scan.sensor, []).append(scan)
+    results = {}
+    for name in sorted(groups):
+        result = evaluate_scans(groups[name], network, threshold, geometric)
+        heights = [scan.mount_height for scan in groups[name]]
+        result["mount_height_m"] = [min(heights), max(heights)]
+        results[name] = result
+    return results
 
 
 def train(
@@ -251,7 +288,9 @@ def train(
         config.test_fraction,
     )
     scans = {name: list(iter_scans(data_dir, set(seeds))) for name, seeds in splits.items()}
-    network_config = replace(config.network, input_features=config.feature)
+    network_config = replace(
+        config.network, input_features=config.feature, point_head=config.point_head
+    )
     generator = torch.Generator().manual_seed(config.seed)
     network = TraversabilityNetwork(network_config, generator)
     prepared = _prepare(network, scans["train"], config.small_obstacle_weight)

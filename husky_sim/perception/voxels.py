@@ -8,6 +8,10 @@ results back to points (`devoxelize`).
 Features per voxel (float32, one row per voxel):
     "occupancy"          1.0 for every occupied voxel (TeNeXt's all-ones input)
     "occupancy_height"   1.0 and the mean z of the voxel's points (metres, sensor frame)
+    "occupancy_offsets"  1.0, the mean offset of the voxel's points from its centre (x, y, z,
+                         in voxel edges: -0.5 .. 0.5) and their z spread (standard deviation,
+                         in voxel edges): the geometry inside a voxel (a curb's edge, a slope's
+                         tilt), independent of where the sensor is mounted
 """
 
 from __future__ import annotations
@@ -18,8 +22,8 @@ import numpy as np
 
 from husky_sim.errors import InputError
 
-FEATURE_CHOICES: tuple[str, ...] = ("occupancy", "occupancy_height")
-FEATURE_CHANNELS: dict[str, int] = {"occupancy": 1, "occupancy_height": 2}
+FEATURE_CHOICES: tuple[str, ...] = ("occupancy", "occupancy_height", "occupancy_offsets")
+FEATURE_CHANNELS: dict[str, int] = {"occupancy": 1, "occupancy_height": 2, "occupancy_offsets": 5}
 
 # Voxel coordinates are shifted by this before packing three of them into one int64 key; it
 # covers +-1e6 voxels (200 km at 0.2 m), far beyond any LiDAR range.
@@ -36,6 +40,8 @@ class Voxelization:
     point_counts:   int64 (M,) number of points per voxel
     features:       float32 (M, C) per-voxel input features (see module docstring)
     voxel_size:     voxel edge length, m
+    point_offsets:  float32 (N, 3) each point's offset from its voxel's centre, in voxel
+                    edges (-0.5 .. 0.5), or None when not asked for
     """
 
     coordinates: np.ndarray
@@ -43,6 +49,7 @@ class Voxelization:
     point_counts: np.ndarray
     features: np.ndarray
     voxel_size: float
+    point_offsets: np.ndarray | None = None
 
     @property
     def voxel_count(self) -> int:
@@ -87,9 +94,13 @@ def unpack_keys(keys: np.ndarray) -> np.ndarray:
 
 
 def voxelize(
-    points: np.ndarray, voxel_size: float = 0.2, features: str = "occupancy"
+    points: np.ndarray,
+    voxel_size: float = 0.2,
+    features: str = "occupancy",
+    point_offsets: bool = False,
 ) -> Voxelization:
-    """Voxelise a cloud (structured array or (N, 3) xyz, metres, sensor frame).
+    """Voxelise a cloud (structured array or (N, 3) xyz, metres, sensor frame); with
+    `point_offsets`, also each point's offset inside its voxel (Voxelization.point_offsets).
 
     Non-finite points are an InputError (the caller drops and counts them first). An empty cloud
     gives zero voxels.
@@ -114,16 +125,47 @@ def voxelize(
         raise InputError(f"points: coordinate beyond {_KEY_OFFSET * voxel_size:.0f} m")
     coordinates, point_to_voxel, point_counts = group_voxels(axes)
     columns = [np.ones(coordinates.shape[0], dtype=np.float32)]
+    offsets = None
+    if point_offsets:
+        # Points are stored relative to their voxels' centres, in voxel edges.
+        inside = xyz / np.float32(voxel_size) - axes.T.astype(np.float32)
+        offsets = np.ascontiguousarray(inside - np.float32(0.5), dtype=np.float32)
     if features == "occupancy_height":
         height_sum = np.bincount(point_to_voxel, weights=xyz[:, 2], minlength=len(coordinates))
         columns.append((height_sum / np.maximum(point_counts, 1)).astype(np.float32))
+    elif features == "occupancy_offsets":
+        columns.extend(_offset_features(xyz, voxel_size, coordinates, point_to_voxel, point_counts))
     return Voxelization(
         coordinates=coordinates,
         point_to_voxel=point_to_voxel,
         point_counts=point_counts,
         features=np.stack(columns, axis=-1),
         voxel_size=float(voxel_size),
+        point_offsets=offsets,
     )
+
+
+def _offset_features(
+    xyz: np.ndarray,
+    voxel_size: float,
+    coordinates: np.ndarray,
+    point_to_voxel: np.ndarray,
+    point_counts: np.ndarray,
+) -> list[np.ndarray]:
+    """Per voxel: the mean offset of its points from its centre along x, y, z, and the
+    standard deviation of their z, all in voxel edges (float32 columns)."""
+    count = len(coordinates)
+    inverse = 1.0 / np.maximum(point_counts, 1)
+    # Offsets of each point from its own voxel's lower corner, in voxel edges (0 .. 1).
+    local = xyz.astype(np.float64) / voxel_size - coordinates[point_to_voxel]
+    columns = []
+    for axis in range(3):
+        mean = np.bincount(point_to_voxel, weights=local[:, axis], minlength=count) * inverse
+        columns.append((mean - 0.5).astype(np.float32))
+    square = np.bincount(point_to_voxel, weights=local[:, 2] ** 2, minlength=count) * inverse
+    variance = np.maximum(square - (columns[2].astype(np.float64) + 0.5) ** 2, 0.0)
+    columns.append(np.sqrt(variance).astype(np.float32))
+    return columns
 
 
 def group_voxels(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
