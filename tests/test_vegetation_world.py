@@ -53,7 +53,10 @@ def test_each_new_type_compiles_with_its_class_and_traversable_flag():
         assert np.all(semantics.class_id[geoms] == CLASS_IDS[class_name])
         assert np.all(semantics.traversable[geoms] == traversable)
         assert np.all(semantics.is_obstacle[geoms] == (class_name in OBSTACLE_CLASSES))
-    assert not _geoms(model, "obstacle_004")  # the ditch is carved, not a geom
+    (marker,) = _geoms(model, "obstacle_004")  # the ditch is carved; its marker no ray meets
+    assert semantics.class_name(marker) == "ditch" and not semantics.traversable[marker]
+    assert model.geom_rgba[marker][3] == 0.0 and model.geom_contype[marker] == 0
+    assert model.geom_conaffinity[marker] == 0 and not semantics.is_obstacle[marker]
     assert "tall_grass" in TRAVERSABLE_CLASSES and "tall_grass" not in OBSTACLE_CLASSES
     assert not np.any(semantics.class_id == CLASS_IDS["unknown"])
 
@@ -308,3 +311,26 @@ def test_the_husky_drives_through_grass_and_is_stopped_by_curbs_and_bushes(obsta
     else:
         assert sim.data.qpos[0] > 3.5  # through the patch, unhindered
     assert sim.data.warning.number.sum() == 0
+
+
+def test_the_lidar_labels_a_ditch_floor_not_traversable_and_the_ground_beside_it_traversable():
+    from husky_sim.sensors.lidar import Lidar, LidarConfig, to_world
+    from husky_sim.sensors.raycast import Raycaster
+    from husky_sim.sim.simulation import StartPose
+    from husky_sim.sim.terrain import inside_rectangle
+
+    # A wide, shallow ditch ahead: its floor is flat (the slope alone would call it ground).
+    ditch = ObstacleConfig(type="ditch", pos=(6.0, 0.0), yaw=0.0, size=(6.0, 6.0, 0.3))
+    world, _, _ = _world(ditch)
+    sim = Simulation(world, start=StartPose(0.0, 0.0, 0.0))
+    raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
+    config = LidarConfig(motion_distortion=False, mount_position=(0.2, 0.0, 1.5))
+    lidar = Lidar(config, sim.model, sim.semantics, np.random.default_rng(0), raycaster)
+    mujoco.mj_forward(sim.model, sim.data)
+    cloud = lidar.sample(sim.data)
+    xyz, points = to_world(cloud), cloud.points
+    inside = inside_rectangle(xyz[:, 0], xyz[:, 1], (6.0, 0.0), 0.0, 6.0, 6.0)
+    floor = inside & (xyz[:, 2] < -0.25)
+    assert floor.sum() > 200 and not points["traversable"][floor].any()
+    beside = (xyz[:, 0] > -8.0) & (xyz[:, 0] < -4.0) & (np.abs(xyz[:, 1]) < 3.0)  # behind
+    assert beside.sum() > 200 and points["traversable"][beside].mean() > 0.99

@@ -56,6 +56,7 @@ from husky_sim.sensors.ray_engines import RayEngine, count_crossings, same_engin
 from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
 from husky_sim.sensors.tall_grass import TallGrass
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
+from husky_sim.sim.vegetation import GrassPatch, ditch_markers
 
 __all__ = ["POINT_DTYPE", "Lidar", "LidarConfig", "PointCloud", "to_world"]
 
@@ -79,6 +80,7 @@ _REFLECTIVITY: dict[str, float] = {
     "hedge": 0.45,
     "tall_grass": 0.4,
     "curb": 0.35,
+    "ditch": 0.0,  # a marker no ray meets
 }
 
 
@@ -152,7 +154,9 @@ class Lidar:
         geoms = raycaster.geom_of_geometry
         self._class_of_geometry = semantics.class_id[geoms].astype(np.int16)
         self._traversable_of_geometry = semantics.traversable[geoms].astype(bool)
-        self._terrain = _terrain_slope_table(model, raycaster, config)
+        self._terrain = _terrain_slope_table(
+            model, raycaster, config, ditch_markers(model, semantics)
+        )
         self.self_occluded = _self_occluded_rays(
             model, semantics, self.site_id, self.local_directions, raycaster.engine
         )
@@ -181,12 +185,7 @@ class Lidar:
     ) -> tuple[
         ray_kernels.Beams, ray_kernels.RangeModel, ray_kernels.RayBuffers, ray_kernels.PointModel
     ]:
-        """Tall grass (class `tall_grass`) is porous: the scene leaves it out and each sweep's returns
-through it are re-drawn (husky_sim.sensors.tall_grass). `dropout` then drops that fraction of
-the returns at random. Both draw from the LiDAR's stream only when they act (a world without
-grass, at dropout 0, draws exactly what it drew before).
-
-The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
+        """The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
         range model, the per cast ray buffers, and write_points' per-ray fields, labels and
         slope table."""
         config, ray, columns = self.config, self._cast, self.config.columns
@@ -250,7 +249,7 @@ The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
                     counts[index] = self._trace(parts[index], sweep, draws, rows)
 
             self.raycaster.map(work, range(self.raycaster.threads))
-        points = rows[:_close_up(rows, parts, counts)]
+        points = rows[: _close_up(rows, parts, counts)]
         if self.tall_grass:
             points = self.tall_grass.redraw(
                 points, position, rotation, self.rng, config.min_range_m
@@ -428,7 +427,10 @@ def _close_up(rows: np.ndarray, parts: list[tuple[int, int]], counts: list[int])
 
 
 def _terrain_slope_table(
-    model: mujoco.MjModel, raycaster: Raycaster, config: LidarConfig
+    model: mujoco.MjModel,
+    raycaster: Raycaster,
+    config: LidarConfig,
+    ditches: tuple[GrassPatch, ...] = (),
 ) -> tuple[np.uint32, np.ndarray, np.ndarray]:
     """(geometry id, flat flags (rows, columns) uint8, grid) of the first axis-aligned
     heightfield in the scene, for ray_kernels.write_points; a table that matches no geometry when
@@ -436,6 +438,8 @@ def _terrain_slope_table(
 
     The heights are smoothed with a Gaussian of sigma slope_scale_m and the slope of the smoothed
     surface compared with max_slope: what the robot's wheels feel, not each 0.25 m triangle.
+    Grid points inside a ditch's footprint (`ditches`, vegetation.ditch_markers) are never
+    flat: the trench's floor is a drop the robot must not take, not ground.
     """
     none = (np.uint32(0xFFFFFFFF), np.zeros((1, 1), np.uint8), np.zeros(4))
     if config.slope_scale_m <= 0.0:
@@ -461,6 +465,20 @@ def _terrain_slope_table(
         cosine = 1.0 / np.sqrt(1.0 + grad_x**2 + grad_y**2)
         flat = (cosine >= math.cos(config.max_slope)).astype(np.uint8)
         centre = data.geom_xpos[geom_id]
+        grid_x = centre[0] - half_x + dx * np.arange(columns)
+        grid_y = centre[1] - half_y + dy * np.arange(rows)
+        for ditch in ditches:
+            axis = np.array([math.cos(ditch.yaw), math.sin(ditch.yaw)])
+            along = np.add.outer(
+                (grid_y - ditch.centre[1]) * axis[1], (grid_x - ditch.centre[0]) * axis[0]
+            )
+            across = np.add.outer(
+                (grid_y - ditch.centre[1]) * axis[0], -(grid_x - ditch.centre[0]) * axis[1]
+            )
+            inside = (np.abs(along) <= ditch.half_extents[0]) & (
+                np.abs(across) <= ditch.half_extents[1]
+            )
+            flat[inside] = 0
         grid = np.array([centre[0] - half_x, centre[1] - half_y, 1.0 / dx, 1.0 / dy])
         return np.uint32(geometry), flat, grid
     return none

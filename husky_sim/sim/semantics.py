@@ -28,6 +28,7 @@ CLASS_NAMES: tuple[str, ...] = (
     "hedge",
     "tall_grass",
     "curb",
+    "ditch",  # an invisible, contact-free marker of a ditch's footprint (vegetation.py)
 )
 CLASS_IDS: dict[str, int] = {name: index for index, name in enumerate(CLASS_NAMES)}
 GROUND_CLASSES: frozenset[str] = frozenset({"ground", "road", "grass"})
@@ -55,6 +56,7 @@ CLASS_COLORS: dict[str, tuple[int, int, int]] = {
     "hedge": (35, 85, 35),
     "tall_grass": (150, 190, 70),
     "curb": (175, 175, 165),
+    "ditch": (110, 80, 50),
 }
 
 

@@ -12,7 +12,10 @@ through `add_geom(name, class_name, **mujoco_geom_attributes)`.
   and the LiDAR models its porosity from the box (`grass_patches`).
 - curb: boxes of at most CURB_SEGMENT_M each standing `height` above the ground at their middle.
 
-Ditches are not geoms: they are carved into the terrain (husky_sim.sim.terrain.carve_ditch).
+Ditches are carved into the terrain (husky_sim.sim.terrain.carve_ditch); each also gets an
+invisible, contact-free box of class `ditch` over its footprint (`add_ditch_marker`, MuJoCo
+group 5, alpha 0: no ray, renderer or contact meets it), from which the LiDAR's ground truth
+marks the carved ground non-traversable (the floor of a trench is no place to drive either).
 """
 
 from __future__ import annotations
@@ -54,8 +57,14 @@ class GrassPatch:
 
 def grass_patches(model: mujoco.MjModel, semantics: GeomSemantics) -> tuple[GrassPatch, ...]:
     """Every tall-grass box of a compiled world (static worldbody geoms: model frame = world)."""
+    return _boxes_of_class(model, semantics, "tall_grass")
+
+
+def _boxes_of_class(
+    model: mujoco.MjModel, semantics: GeomSemantics, class_name: str
+) -> tuple[GrassPatch, ...]:
     patches = []
-    for geom_id in np.flatnonzero(semantics.class_id == CLASS_IDS["tall_grass"]):
+    for geom_id in np.flatnonzero(semantics.class_id == CLASS_IDS[class_name]):
         w, _, _, z = model.geom_quat[geom_id]
         patches.append(
             GrassPatch(
@@ -229,3 +238,32 @@ def _add_box(
         quat=yaw_quat(frame.yaw),
         rgba=rgba(class_name),
     )
+
+
+DITCH_GROUP = 5
+
+
+def add_ditch_marker(
+    add_geom: GeomAdder, name: str, obstacle: PlacedObstacle, ground_at: GroundAt
+) -> None:
+    """The invisible footprint box of a ditch (module docstring): [length, width] on the
+    ground, from the ditch's floor to 0.1 m above the ground at its centre."""
+    length, width, depth = obstacle.extents
+    top = ground_at(obstacle.x, obstacle.y) + 0.1
+    add_geom(
+        name,
+        "ditch",
+        type=GEOM.mjGEOM_BOX,
+        size=[length / 2, width / 2, (depth + 0.1) / 2],
+        pos=[obstacle.x, obstacle.y, top - (depth + 0.1) / 2],
+        quat=yaw_quat(obstacle.yaw),
+        contype=0,
+        conaffinity=0,
+        group=DITCH_GROUP,
+        rgba=[0.0, 0.0, 0.0, 0.0],
+    )
+
+
+def ditch_markers(model: mujoco.MjModel, semantics: GeomSemantics) -> tuple[GrassPatch, ...]:
+    """Every ditch marker box of a compiled world, as footprints (the GrassPatch fields)."""
+    return _boxes_of_class(model, semantics, "ditch")

@@ -26,6 +26,7 @@ from husky_sim.sim.terrain import HeightGrid, carve_ditches, flat_height_grid, m
 from husky_sim.sim.vegetation import (
     add_bush,
     add_curb,
+    add_ditch_marker,
     add_hedge,
     add_tall_grass,
     rgba,
@@ -284,7 +285,7 @@ class _Builder:
     ) -> None:
         """The geoms of one obstacle, named `obstacle_<index:03d>_<type>` (parts add a
         suffix); `ground_at` is the terrain height (m) at local (x, y), `rng` shapes bushes
-        and hedges. A ditch adds no geom (it is carved into the terrain)."""
+        and hedges. A ditch is carved into the terrain; it adds only its invisible marker."""
         name = f"obstacle_{index:03d}_{obstacle.type}"
         length, width, height = obstacle.extents
         quat = yaw_quat(obstacle.yaw)
@@ -298,7 +299,7 @@ class _Builder:
         elif obstacle.type == "tall_grass":
             add_tall_grass(self.geom, name, obstacle, ground_at)
         elif obstacle.type == "ditch":
-            return
+            add_ditch_marker(self.geom, name, obstacle, ground_at)
         elif obstacle.type in ("wall", "building", "box"):
             self.geom(
                 name,
