@@ -177,7 +177,9 @@ def test_a_navigator_that_gives_up_on_a_free_goal_fails_with_a_false_skip():
 
     wall = {"type": "wall", "pos": [-2.0, 0.0], "yaw": 90, "size": [6.0, 0.3, 1.5]}
     # A 4 s stall limit: the goal behind the wall is given up long before the way round.
-    result = husky_sim.run(scenario([[2.0, 0.0]], [wall], stall_timeout_s=4.0, max_attempts=1))
+    # (narrow_robot_radius_m 0: no second, narrowed try either).
+    gives_up = {"stall_timeout_s": 4.0, "max_attempts": 1, "narrow_robot_radius_m": 0.0}
+    result = husky_sim.run(scenario([[2.0, 0.0]], [wall], **gives_up))
     metrics = result.metrics
     assert metrics.waypoints_skipped == 1 and metrics.false_skips == 1
     assert not metrics.success and not result.success
@@ -191,5 +193,6 @@ def test_the_cli_exit_code_follows_the_judged_success(tmp_path):
 
     wall = {"type": "wall", "pos": [-2.0, 0.0], "yaw": 90, "size": [6.0, 0.3, 1.5]}
     path = tmp_path / "false_skip.yaml"
-    path.write_text(yaml.safe_dump(scenario([[2.0, 0.0]], [wall], stall_timeout_s=4.0)))
+    gives_up = {"stall_timeout_s": 4.0, "narrow_robot_radius_m": 0.0}
+    path.write_text(yaml.safe_dump(scenario([[2.0, 0.0]], [wall], **gives_up)))
     assert main(["run", str(path), "--out", str(tmp_path / "run")]) == 1

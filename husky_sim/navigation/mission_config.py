@@ -54,6 +54,14 @@ class NavigatorConfig:
     # sparsely, where a box can hide (continuous mode re-checks its path every period anyway).
     max_unreached_path_m: float = constrained(6.0, positive=True)
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
+    # A graded margin: when a visit would be skipped for want of progress (max_attempts plans,
+    # no tree node nearer the goal, a stall), it is planned again, max_attempts more times,
+    # with the obstacle margin narrowed from rrt.robot_radius (1 m, the thesis' 0.5 m robot +
+    # 0.5 m) to this radius (m): 5 cm over the Husky's half-diagonal (0.6 m), through gaps of
+    # 1.4 m that the 1 m margin closes (it needs 2.08 m). Tuning courses 1006-1017 (stop and
+    # plan): success 6/12 wide, 8/12 at 0.6 m (a trunk grazed), 10/12 at 0.65 m, false skips
+    # 4 -> 0. 0: skip at once, as before.
+    narrow_robot_radius_m: float = constrained(0.65, nonnegative=True)
     # A waypoint not 1 m closer (navigator.STALL_M) for this long is skipped too.
     stall_timeout_s: float = constrained(120.0, positive=True)
     # A goal in the obstacle margin of the cloud map is judged inside an obstacle only when seen

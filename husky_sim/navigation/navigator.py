@@ -107,6 +107,7 @@ class _Progress:
     stall_distance: float = math.inf  # the distance STALL_M closer than which ...
     stall_since: float = 0.0  # ... the robot has not come since this time
     side: int = 0  # continuous mode: the side (+1 left, -1 right) its detour takes, 0 none yet
+    narrow: bool = False  # planned with the narrowed margin (config.narrow_robot_radius_m)
 
 
 class NavigatorPolicy(WaypointPolicy):
@@ -143,6 +144,7 @@ class NavigatorPolicy(WaypointPolicy):
         self.checks = 0  # continuous mode: clear-path checks of a kept path
         self.blocked = 0  # ... and the ones that found it blocked
         self.side_plans = 0  # ... extra plans for a path on the side being taken
+        self.narrowed: list[dict] = []  # visits planned again with the narrowed margin
         self.side_switches = 0  # ... paths adopted on the other side of a detour
         self._next_replan = 0.0
         lidar = scenario.sensors.lidar
@@ -273,6 +275,32 @@ class NavigatorPolicy(WaypointPolicy):
         stalled_s = self._now - self._progress.stall_since
         return self.config.mode == "continuous" and stalled_s > self.config.commit_after_s
 
+    def _radius(self) -> float:
+        """The obstacle margin (m) of the current visit's plans: rrt.robot_radius, or the
+        narrowed one once the wide margin found no way (`_narrow`)."""
+        if self._progress.narrow:
+            return self.config.narrow_robot_radius_m
+        return self.config.rrt.robot_radius
+
+    def _narrow(self, index: int, why: str) -> bool:
+        """Narrow the visit's margin instead of skipping for `why` (no progress, no node
+        nearer, a stall), once per visit: its attempts and stall clock start over. False when
+        narrowed already, or narrowing is off or would widen it."""
+        progress, config = self._progress, self.config
+        narrow = config.narrow_robot_radius_m
+        if progress.narrow or not 0.0 < narrow < config.rrt.robot_radius:
+            return False
+        progress.narrow = True
+        progress.attempts, progress.best_distance = 0, math.inf
+        progress.stall_distance, progress.stall_since = math.inf, self._now
+        self.narrowed.append({"waypoint": index + 1, "t": round(self._now, 2), "why": why})
+        self._emit(
+            "narrow",
+            f"navigator: waypoint {index + 1}: {why}; planning with a {narrow:g} m margin",
+            data=dict(self.narrowed[-1]),
+        )
+        return True
+
     def _ahead_clear(self, pose: Pose2D) -> bool:
         """Whether the next block_horizon_m of the local path, from the robot, is still clear on
         the latest cloud: no obstacle point within rrt.robot_radius less block_tolerance_m of
@@ -284,7 +312,7 @@ class NavigatorPolicy(WaypointPolicy):
         (three of four blocks on the obstacle course); the horizon keeps what is seen from afar,
         sparsely and from one side, from turning the robot away before it is seen up close."""
         self.checks += 1
-        cloud_map = self.perception.perceive(self.cloud, pose).cloud_map
+        cloud_map = self.perception.perceive(self.cloud, pose, self._radius()).cloud_map
         local = self.local
         ahead = cut_at(
             np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]]),
@@ -293,7 +321,7 @@ class NavigatorPolicy(WaypointPolicy):
         pieces = zip(ahead[:-1], ahead[1:], strict=True)
         samples = np.vstack([ahead[:1]] + [cloud_map.segment_samples(a, b) for a, b in pieces])
         clearance = cloud_map.clearance(samples)
-        radius = self.config.rrt.robot_radius
+        radius = self._radius()
         limit = radius - self.config.block_tolerance_m
         near = np.hypot(samples[:, 0] - pose.x, samples[:, 1] - pose.y) < radius
         allowed = np.where(near, min(limit, float(clearance[0])), limit)
@@ -313,7 +341,7 @@ class NavigatorPolicy(WaypointPolicy):
             if distance < progress.best_distance - PROGRESS_M:
                 progress.best_distance, progress.attempts = distance, 0
             progress.attempts += 1
-        perception = self.perception.perceive(self.cloud, pose)
+        perception = self.perception.perceive(self.cloud, pose, self._radius())
         record = self._run_planner(pose, goal, index, perception)
         if self.config.mode == "continuous" and not only_if_closer:
             record = self._keep_side(record, pose, goal, index, perception)
@@ -341,6 +369,9 @@ class NavigatorPolicy(WaypointPolicy):
             why = f"not {STALL_M:g} m closer in {stalled_s:.0f} s"
         else:
             why = ""
+        if why and why != "goal inside an obstacle" and self._narrow(index, why):
+            self._plan(pose)  # again at once, through the gaps the wide margin closed
+            return
         if why:
             self._skip(index, why)
             return
@@ -356,7 +387,7 @@ class NavigatorPolicy(WaypointPolicy):
         if self.config.mode == "continuous" and side != 0:
             self.side_switches += progress.side == -side
             progress.side = side
-        self._escaping = record.start_clearance < self.config.rrt.robot_radius
+        self._escaping = record.start_clearance < self._radius()
         if self.config.mode == "stop_and_plan":
             self._resume_at = self._now + self.config.planning_time_s
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
@@ -504,6 +535,7 @@ class NavigatorPolicy(WaypointPolicy):
                 "path_checks": self.checks,
                 "paths_blocked": self.blocked,
                 "side_plans": self.side_plans,
+                "narrowed": list(self.narrowed),
                 "side_switches": self.side_switches,
                 "mode": self.config.mode,
                 "classifier": self.config.classifier,

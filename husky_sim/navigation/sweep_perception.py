@@ -9,6 +9,7 @@ rings, and build the planner's validity map. Done once per sweep and pose.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ import numpy as np
 from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.planning.blind_zone import BlindMemory, with_blind_zone
 from husky_sim.planning.cloud_map import CloudMap
-from husky_sim.planning.rrt import build_cloud_map
+from husky_sim.planning.rrt import RrtConfig, build_cloud_map
 from husky_sim.types import Pose2D
 
 
@@ -50,10 +51,18 @@ class SweepPerception:
         self._memory = BlindMemory(config.blind_memory_s, config.blind_zone)
         self._latest: Perception | None = None
 
-    def perceive(self, cloud, pose: Pose2D) -> Perception:
-        """The sweep `cloud` seen from the estimated `pose` (cached for the same pair)."""
+    def perceive(self, cloud, pose: Pose2D, robot_radius: float | None = None) -> Perception:
+        """The sweep `cloud` seen from the estimated `pose` (cached for the same pair);
+        `robot_radius`: the cloud map's obstacle margin (m) in place of rrt.robot_radius (the
+        navigator's narrowed margin)."""
         latest = self._latest
-        if latest is not None and latest.stamp == cloud.stamp and latest.pose == pose:
+        radius = self.config.rrt.robot_radius if robot_radius is None else robot_radius
+        if (
+            latest is not None
+            and latest.stamp == cloud.stamp
+            and latest.pose == pose
+            and latest.cloud_map.robot_radius == radius
+        ):
             return latest
         config = self.config
         classification = self.classifier.classify(cloud)
@@ -69,7 +78,8 @@ class SweepPerception:
         self._memory.remember(cloud.stamp, seen)
         traversable = with_blind_zone(traversable, robot, config.blind_zone, obstacles=obstacles)
         began = time.perf_counter()
-        cloud_map = build_cloud_map(traversable, obstacles, config.rrt)
+        rrt = config.rrt if radius == config.rrt.robot_radius else narrowed(config.rrt, radius)
+        cloud_map = build_cloud_map(traversable, obstacles, rrt)
         self._latest = Perception(
             cloud.stamp,
             pose,
@@ -124,3 +134,11 @@ def _overhead(obstacles, ground, height, inverse):
         column = int((obstacles[i, 1] - low_y) * inverse)
         above[i] = obstacles[i, 2] - floor[row, column] > height
     return above
+
+
+def narrowed(config: RrtConfig, radius: float) -> RrtConfig:
+    """The RRT config with obstacle margin `radius` (m); its edge resolution kept within the
+    radius's quarter (RrtConfig's own rule)."""
+    return dataclasses.replace(
+        config, robot_radius=radius, edge_resolution=min(config.edge_resolution, radius / 4)
+    )
