@@ -6,7 +6,14 @@ import math
 
 import numpy as np
 
-from husky_sim.navigation.goal_check import APPROACH, GOAL, INSIDE, SUBSTITUTE, choose_goal
+from husky_sim.navigation.goal_check import (
+    APPROACH,
+    FINAL,
+    GOAL,
+    INSIDE,
+    SUBSTITUTE,
+    choose_goal,
+)
 from husky_sim.planning.planner_config import RrtConfig
 from husky_sim.planning.rrt import build_cloud_map
 
@@ -57,3 +64,18 @@ def test_from_afar_a_goal_in_the_margin_is_approached_not_given_up():
     assert clearance > RrtConfig().robot_radius
     # The nearest clear point to the goal: just beyond the margin off the block's face.
     assert math.hypot(x - 10.0, y) < 2.3
+
+
+def test_stray_returns_by_a_goal_in_grass_are_no_verdict():
+    """Two obstacle returns 0.43 m from the goal (blades the CNN got wrong), the robot 0.58 m
+    from it: no clear point near, but the returns fill a tenth of the seen cells at most, so
+    the robot drives the last decimetres (FINAL), not a skip; from 3 m it approaches."""
+    stray = np.array([[-0.1, 0.42, 0.3], [-0.05, 0.42, 0.3]])
+    near = choose_goal(cloud_map(stray), (0.0, -0.58), (0.0, 0.0), 0.5, 4.0)
+    assert near.kind == FINAL and near.point == (0.0, 0.0)
+    far = choose_goal(cloud_map(stray), (0.0, -3.0), (0.0, 0.0), 0.5, 4.0)
+    assert far.kind == APPROACH
+    # The same two returns and a filled block around them: inside.
+    block = np.vstack([wall(x, 0.2, 1.0) for x in np.arange(-0.5, 0.51, 0.05)])
+    filled = choose_goal(cloud_map(np.vstack([stray, block])), (0.0, -0.58), (0.0, 0.3), 0.5, 4.0)
+    assert filled.kind == INSIDE

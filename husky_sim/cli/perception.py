@@ -108,6 +108,11 @@ def add_perception_parsers(
         action="store_true",
         help="score each point from its voxel's feature and its offset in the voxel",
     )
+    train.add_argument(
+        "--balance-scans",
+        action="store_true",
+        help="every scan weighs the same in the loss, whatever its point count",
+    )
     train.add_argument("--max-minutes", type=float, default=30.0, help="wall-clock budget")
     train.add_argument("--threads", type=int, default=1, help="torch threads (1: shared CPU)")
 
@@ -240,6 +245,7 @@ def _train(args: argparse.Namespace) -> int:
         learning_rate=args.learning_rate,
         small_obstacle_weight=args.small_obstacle_weight,
         point_head=args.point_head,
+        balance_scans=args.balance_scans,
         max_minutes=args.max_minutes,
         threads=args.threads,
     )

@@ -31,6 +31,7 @@ import numpy as np
 from husky_sim.planning.cloud_map import CloudMap
 
 GOAL, APPROACH, SUBSTITUTE, INSIDE = "goal", "approach", "substitute", "inside"
+FINAL = "final"  # the robot stands within 2 precisions of the goal: drive straight to it
 _RING_STEP_M = 0.1  # radial step of the candidate rings around the goal
 _CLEAR_BY_M = (
     0.05  # a candidate's clearance beyond the margin (points on the margin's edge flicker)
@@ -78,7 +79,8 @@ def choose_goal(
     if substitute is not None:
         return GoalChoice(SUBSTITUTE, substitute, clearance)
     if distance <= check_distance_m and (
-        clearance <= inside_m or not _ground_seen(cloud_map, goal_point, precision_m)
+        (clearance <= inside_m and _obstacle_share(cloud_map, goal_point, inside_m) >= 0.5)
+        or not _ground_seen(cloud_map, goal_point, precision_m)
     ):
         return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
     # From afar, or near a goal an obstacle point is no nearer than the robot's half length to
@@ -89,10 +91,26 @@ def choose_goal(
         direction = (np.asarray(robot, dtype=float) - goal_point) / max(distance, 1e-9)
         line = goal_point + np.arange(0.0, distance, _RING_STEP_M)[:, None] * direction
         clear = np.flatnonzero(cloud_map.clearance(line) > margin)
+        if clear.size == 0 and distance <= 2.0 * precision_m:
+            # At the goal but for the last decimetres, and no evidence it is inside anything
+            # (a stray obstacle return or two in tall grass): drive them straight.
+            return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance)
         if clear.size == 0:
             return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
         approach = (float(line[clear[0], 0]), float(line[clear[0], 1]))
     return GoalChoice(APPROACH, approach, clearance)
+
+
+def _obstacle_share(cloud_map: CloudMap, goal: np.ndarray, within: float) -> float:
+    """The share of the map's cells (its grid resolution) within `within` m of the goal that
+    hold an obstacle point, among those that hold any point: a rock or a box there fills
+    most of them; a few stray obstacle returns in tall grass or on rough ground do not."""
+    cells = []
+    for points in (cloud_map.obstacle_points, cloud_map.traversable_points):
+        near = points[np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) <= within]
+        cells.append({tuple(cell) for cell in np.floor(near / cloud_map.resolution).astype(int)})
+    obstacle, seen = cells[0], cells[0] | cells[1]
+    return len(obstacle) / len(seen) if seen else 0.0
 
 
 def _ground_seen(cloud_map: CloudMap, goal: np.ndarray, within: float) -> bool:

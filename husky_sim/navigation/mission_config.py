@@ -53,6 +53,10 @@ class NavigatorConfig:
     # before it stops and plans again: beyond that the path runs over ground seen from afar,
     # sparsely, where a box can hide (continuous mode re-checks its path every period anyway).
     max_unreached_path_m: float = constrained(6.0, positive=True)
+    # ... and a path that reaches the goal at most this far (0: to its end): what was seen from
+    # 8 m or more is seen again from nearer before the robot drives over it (a low rock, the
+    # skirt of a bush the CNN takes for ground from afar).
+    max_reached_path_m: float = constrained(8.0, nonnegative=True)
     max_attempts: int = constrained(4, min=1)  # plans without progress before a skip
     # A graded margin: when a visit would be skipped for want of progress (max_attempts plans,
     # no tree node nearer the goal, a stall), it is planned again, max_attempts more times,

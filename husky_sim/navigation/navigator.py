@@ -39,12 +39,13 @@ import numpy as np
 from husky_sim.control.controllers import tracking_errors
 from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
-from husky_sim.navigation.goal_check import APPROACH, SUBSTITUTE, choose_goal
+from husky_sim.navigation.goal_check import APPROACH, FINAL, SUBSTITUTE, choose_goal
 from husky_sim.navigation.local_paths import cost_to_goal, cut_at, local_path, path_side
 from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.navigation.sweep_perception import Perception, SweepPerception
 from husky_sim.planning.rrt import RrtResult, plan_rrt_on_map
+from husky_sim.planning.smoothing import arc_lengths
 from husky_sim.policy import Observation, PolicyContext
 from husky_sim.types import Pose2D, Twist
 
@@ -489,9 +490,20 @@ class NavigatorPolicy(WaypointPolicy):
             # No node nearer the goal than the robot (it faces what hides the goal): a way out
             # of the pocket now, rather than a skip.
             case, path = local_path(result, start, target, cloud_map, config, True, committed)
-        if choice.kind == APPROACH and case == "reached":
+        limit = config.max_reached_path_m
+        cut = (
+            case == "reached"
+            and config.mode == "stop_and_plan"
+            and limit > 0
+            and arc_lengths(path)[-1] > limit + config.path_spacing_m
+        )
+        if cut:  # stop and look again on the way (max_reached_path_m)
+            path = cut_at(path, limit)
+        if choice.kind == FINAL:  # the last decimetres, straight (goal_check)
+            case, path = "reached", np.vstack([start, np.asarray(goal, dtype=float)])
+        elif choice.kind == APPROACH and case == "reached":
             case = "not_reached"
-        elif choice.kind == SUBSTITUTE and case == "reached":
+        elif choice.kind == SUBSTITUTE and case == "reached" and not cut:
             # The last few decimetres straight to the goal itself: its clearance is the robot's
             # (`goal_check`), only not the planner's margin.
             path = np.vstack([path, np.asarray(goal, dtype=float)[None]])

@@ -56,6 +56,10 @@ class TrainingConfig:
     max_minutes: float = constrained(30.0, positive=True)
     threads: int = constrained(1, positive=True)  # torch threads; 2 thrash on a busy 2-core box
     point_head: bool = False  # NetworkConfig.point_head: score points, not voxels
+    # Every scan weighs the same in a batch's loss, whatever its point count: a VLP-16 sweep
+    # (16k points) as much as an HDL-64E's (100k), which otherwise drowns it. False: every
+    # point weighs the same (the first models).
+    balance_scans: bool = False
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -120,20 +124,30 @@ SMALL_OBSTACLES = ("rock", "box", "curb")
 
 
 def _prepare(
-    network: TraversabilityNetwork, scans: Sequence[Scan], small_obstacle_weight: float = 1.0
+    network: TraversabilityNetwork,
+    scans: Sequence[Scan],
+    small_obstacle_weight: float = 1.0,
+    balance_scans: bool = False,
 ) -> list[_Prepared]:
+    """Each scan voxelised, with its truth and per-point loss weights: small obstacles
+    `small_obstacle_weight`, and with `balance_scans` every scan's weights scaled to sum to
+    the mean point count (a batch's weighted mean then weighs its scans alike)."""
     small = np.array([CLASS_IDS[name] for name in SMALL_OBSTACLES if name in CLASS_IDS])
-    return [
-        _Prepared(
-            network.voxelize(scan.xyz),
-            torch.from_numpy(scan.traversable.astype(np.float32)),
-            torch.from_numpy(
-                np.where(np.isin(scan.label, small), small_obstacle_weight, 1.0).astype(np.float32)
-            ),
+    kept = [scan for scan in scans if scan.xyz.shape[0] > 0]
+    mean_points = np.mean([scan.xyz.shape[0] for scan in kept]) if kept else 1.0
+    prepared = []
+    for scan in kept:
+        weight = np.where(np.isin(scan.label, small), small_obstacle_weight, 1.0)
+        if balance_scans:
+            weight = weight * (mean_points / weight.sum())
+        prepared.append(
+            _Prepared(
+                network.voxelize(scan.xyz),
+                torch.from_numpy(scan.traversable.astype(np.float32)),
+                torch.from_numpy(weight.astype(np.float32)),
+            )
         )
-        for scan in scans
-        if scan.xyz.shape[0] > 0
-    ]
+    return prepared
 
 
 def point_loss(
@@ -293,7 +307,7 @@ def train(
     )
     generator = torch.Generator().manual_seed(config.seed)
     network = TraversabilityNetwork(network_config, generator)
-    prepared = _prepare(network, scans["train"], config.small_obstacle_weight)
+    prepared = _prepare(network, scans["train"], config.small_obstacle_weight, config.balance_scans)
     log(
         f"worlds train/val/test {len(splits['train'])}/{len(splits['validation'])}/"
         f"{len(splits['test'])}, train scans {len(prepared)}, "
