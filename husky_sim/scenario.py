@@ -5,6 +5,7 @@ The world may be inline (a mapping) or a path to a world YAML relative to the sc
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,6 +67,15 @@ class ScenarioConfig:
             raise InputError("navigator: needs a mission (the waypoints to navigate between)")
         if self.mission is not None and self.commands:
             raise InputError("commands: expected either a mission or open-loop commands, not both")
+        tilt = self.sensors.lidar.mount_rpy
+        if self.navigator is not None and tilt and any(abs(angle) > 1e-9 for angle in tilt):
+            # SweepPerception turns sweeps into the world by the robot's yaw and the mount's
+            # position only.
+            shown = ", ".join(f"{math.degrees(angle):g}" for angle in tilt)
+            raise InputError(
+                f"sensors.lidar.mount_rpy: the navigator needs a level LiDAR facing forward "
+                f"(empty or [0, 0, 0]), got [{shown}]"
+            )
         if abs(self.controller.control_period - self.simulation.control_period) > 1e-9:
             raise InputError(
                 f"controller.control_period: expected the simulation's control period "
