@@ -54,30 +54,19 @@ def add_perception_parsers(
         default="OS1-128",
         help="LiDAR models drawn per scan, comma separated, or `all` (default OS1-128)",
     )
-    dataset.add_argument(
-        "--mount-height",
-        type=float,
-        nargs="+",
-        default=[0.7],
-        metavar="M",
-        help="sensor height above the ground (m): one value, or min max drawn per scan",
-    )
-    dataset.add_argument(
-        "--noise-scale",
-        type=float,
-        nargs="+",
-        default=[1.0],
-        metavar="X",
-        help="multiplier of the model's range noise: one value, or min max (default 1)",
-    )
-    dataset.add_argument(
-        "--dropout",
-        type=float,
-        nargs="+",
-        default=[0.0],
-        metavar="F",
-        help="fraction of returns lost: one value, or min max (default 0)",
-    )
+    for flag, default, metavar, what in (
+        ("--mount-height", 0.7, "M", "sensor height above the ground (m)"),
+        ("--noise-scale", 1.0, "X", "multiplier of the model's range noise"),
+        ("--dropout", 0.0, "F", "fraction of returns lost"),
+    ):
+        dataset.add_argument(
+            flag,
+            type=float,
+            nargs="+",
+            default=[default],
+            metavar=metavar,
+            help=f"{what}: one value, or min max drawn per scan (default {default:g})",
+        )
     dataset.add_argument(
         "--vegetation",
         action="store_true",
@@ -287,8 +276,6 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _tune_geometric(args: argparse.Namespace) -> int:
-    import math as _math
-
     from husky_sim.perception.dataset import iter_scans, read_manifest
     from husky_sim.perception.geometric_tuning import tune_geometric
     from husky_sim.perception.training import split_worlds
@@ -313,7 +300,7 @@ def _tune_geometric(args: argparse.Namespace) -> int:
     weighted = f"F1 {counts.f1:.4f} (small obstacles x{args.small_obstacle_weight})"
     print(f"{len(scans)} training scans of {len(splits['train'])} worlds: {weighted}")
     for name, value in vars(config).items():
-        shown = f"{_math.degrees(value):g} deg" if name == "max_slope" else f"{value:g} m"
+        shown = f"{math.degrees(value):g} deg" if name == "max_slope" else f"{value:g} m"
         print(f"  {name}: {shown}")
     return 0
 

@@ -290,12 +290,13 @@ class ScanSensor:
     dropout: float
 
     def lidar_config(self, config: DatasetConfig):
-        """The LidarConfig of this scan (Ouster models at the dataset's columns)."""
+        """The LidarConfig of this scan: the dataset's columns where they are one of the
+        model's modes (the Ouster models), else the model's own (Velodyne: by its rate)."""
         from husky_sim.sensors.lidar_config import LidarConfig
         from husky_sim.sensors.lidar_models import lidar_model
 
         model = lidar_model(self.model)
-        columns = config.columns if self.model.startswith("OS") else model.default_columns()
+        columns = config.columns if config.columns in model.columns_allowed else None
         return LidarConfig(
             model=self.model,
             columns=columns,

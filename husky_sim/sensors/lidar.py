@@ -53,10 +53,11 @@ from husky_sim.sensors.lidar_config import LidarConfig
 from husky_sim.sensors.lidar_models import apply_mount
 from husky_sim.sensors.point_cloud import POINT_DTYPE, PointCloud  # re-exported
 from husky_sim.sensors.ray_engines import RayEngine, count_crossings, same_engine
-from husky_sim.sensors.raycast import Raycaster, hfield_heights, tessellate_geom
+from husky_sim.sensors.raycast import Raycaster, level_heightfields, tessellate_geom
 from husky_sim.sensors.tall_grass import TallGrass
 from husky_sim.sim.semantics import CLASS_NAMES, GeomSemantics
-from husky_sim.sim.vegetation import GrassPatch, ditch_markers
+from husky_sim.sim.terrain import inside_rectangle
+from husky_sim.sim.vegetation import MarkerBox, ditch_markers
 
 __all__ = ["POINT_DTYPE", "Lidar", "LidarConfig", "PointCloud", "to_world"]
 
@@ -430,7 +431,7 @@ def _terrain_slope_table(
     model: mujoco.MjModel,
     raycaster: Raycaster,
     config: LidarConfig,
-    ditches: tuple[GrassPatch, ...] = (),
+    ditches: tuple[MarkerBox, ...] = (),
 ) -> tuple[np.uint32, np.ndarray, np.ndarray]:
     """(geometry id, flat flags (rows, columns) uint8, grid) of the first axis-aligned
     heightfield in the scene, for ray_kernels.write_points; a table that matches no geometry when
@@ -446,16 +447,13 @@ def _terrain_slope_table(
         return none
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
-    for geom_id in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_HFIELD):
-        geometry = raycaster.geometry_of_geom[geom_id]
-        rotation = data.geom_xmat[geom_id].reshape(3, 3)
-        if geometry == np.uint32(0xFFFFFFFF) or not np.allclose(rotation, np.eye(3)):
+    for terrain in level_heightfields(model, data):
+        geometry = raycaster.geometry_of_geom[terrain.geom_id]
+        if geometry == np.uint32(0xFFFFFFFF):
             continue
-        field = int(model.geom_dataid[geom_id])
-        heights = hfield_heights(model, field)
+        heights = terrain.heights
         rows, columns = heights.shape
-        half_x, half_y = model.hfield_size[field][:2]
-        dx, dy = 2.0 * half_x / (columns - 1), 2.0 * half_y / (rows - 1)
+        dx, dy = terrain.step
         smooth = ndimage.gaussian_filter(
             heights.astype(np.float64),
             (config.slope_scale_m / dy, config.slope_scale_m / dx),
@@ -464,22 +462,13 @@ def _terrain_slope_table(
         grad_y, grad_x = np.gradient(smooth, dy, dx)
         cosine = 1.0 / np.sqrt(1.0 + grad_x**2 + grad_y**2)
         flat = (cosine >= math.cos(config.max_slope)).astype(np.uint8)
-        centre = data.geom_xpos[geom_id]
-        grid_x = centre[0] - half_x + dx * np.arange(columns)
-        grid_y = centre[1] - half_y + dy * np.arange(rows)
+        x0, y0 = terrain.origin
+        grid_x = (x0 + dx * np.arange(columns))[None, :]
+        grid_y = (y0 + dy * np.arange(rows))[:, None]
         for ditch in ditches:
-            axis = np.array([math.cos(ditch.yaw), math.sin(ditch.yaw)])
-            along = np.add.outer(
-                (grid_y - ditch.centre[1]) * axis[1], (grid_x - ditch.centre[0]) * axis[0]
-            )
-            across = np.add.outer(
-                (grid_y - ditch.centre[1]) * axis[0], -(grid_x - ditch.centre[0]) * axis[1]
-            )
-            inside = (np.abs(along) <= ditch.half_extents[0]) & (
-                np.abs(across) <= ditch.half_extents[1]
-            )
-            flat[inside] = 0
-        grid = np.array([centre[0] - half_x, centre[1] - half_y, 1.0 / dx, 1.0 / dy])
+            length, width = 2.0 * ditch.half_extents[:2]
+            flat[inside_rectangle(grid_x, grid_y, ditch.centre[:2], ditch.yaw, length, width)] = 0
+        grid = np.array([x0, y0, 1.0 / dx, 1.0 / dy])
         return np.uint32(geometry), flat, grid
     return none
 

@@ -437,6 +437,43 @@ def _lathe(radii: np.ndarray, heights: np.ndarray, sides: int) -> tuple[np.ndarr
     return vertices, triangles[pole.sum(axis=1) < 2]
 
 
+class LevelHeightfield(NamedTuple):
+    """An axis-aligned heightfield geom as posed: heights (rows, columns) m above the geom's
+    origin (hfield_heights), the geom's world position (3,) and the field's half sizes (m)."""
+
+    geom_id: int
+    heights: np.ndarray
+    centre: np.ndarray
+    half: tuple[float, float]
+
+    @property
+    def step(self) -> tuple[float, float]:
+        """Grid spacing (dx, dy), m."""
+        rows, columns = self.heights.shape
+        return 2.0 * self.half[0] / (columns - 1), 2.0 * self.half[1] / (rows - 1)
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World (x, y) of heights[0, 0], m."""
+        return float(self.centre[0] - self.half[0]), float(self.centre[1] - self.half[1])
+
+
+def level_heightfields(model: mujoco.MjModel, data: mujoco.MjData) -> Iterable[LevelHeightfield]:
+    """The heightfield geoms of `model` that are not turned (at the poses of `data`), in geom
+    order: the terrain, for the LiDAR's slope labels and tall grass's ground."""
+    for geom_id in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_HFIELD):
+        if not np.allclose(data.geom_xmat[geom_id].reshape(3, 3), np.eye(3)):
+            continue
+        field = int(model.geom_dataid[geom_id])
+        half_x, half_y = (float(half) for half in model.hfield_size[field][:2])
+        yield LevelHeightfield(
+            int(geom_id),
+            hfield_heights(model, field),
+            data.geom_xpos[geom_id].copy(),
+            (half_x, half_y),
+        )
+
+
 def hfield_heights(model: mujoco.MjModel, field: int) -> np.ndarray:
     """Heights (rows, columns) of heightfield `field` in metres above the geom's origin; row
     r lies at y = -half_y + r dy, column c at x = -half_x + c dx (hfield_size half sizes)."""

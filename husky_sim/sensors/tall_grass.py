@@ -24,39 +24,16 @@ from the single sensor pose at the sweep's stamp (a smear of at most a few cm).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
 from husky_sim.sim.semantics import CLASS_IDS, GeomSemantics
+from husky_sim.sim.terrain import HeightGrid
 from husky_sim.sim.vegetation import grass_patches
 
 _MIN_DESCENT = 1e-3  # per metre of ray: below it a ray runs level through the grass
-
-
-@dataclass(frozen=True)
-class _Ground:
-    """A heightfield's heights on a regular grid (world frame, axis-aligned)."""
-
-    heights: np.ndarray  # (rows, columns) m, world z
-    origin: tuple[float, float]  # world x, y of heights[0, 0]
-    step: tuple[float, float]  # dx, dy (m)
-
-    def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear height (m) at world x, y (clamped to the grid)."""
-        rows, columns = self.heights.shape
-        u = np.clip((x - self.origin[0]) / self.step[0], 0.0, columns - 1.000001)
-        v = np.clip((y - self.origin[1]) / self.step[1], 0.0, rows - 1.000001)
-        c, r = u.astype(np.int64), v.astype(np.int64)
-        fu, fv = u - c, v - r
-        h = self.heights
-        return (
-            h[r, c] * (1 - fu) * (1 - fv)
-            + h[r, c + 1] * fu * (1 - fv)
-            + h[r + 1, c] * (1 - fu) * fv
-            + h[r + 1, c + 1] * fu * fv
-        )
 
 
 class TallGrass:
@@ -172,20 +149,22 @@ def _slab_exit(start: np.ndarray, velocity: np.ndarray, half: float) -> np.ndarr
 
 
 def _terrain(model: mujoco.MjModel, data: mujoco.MjData) -> _Ground | None:
-    """The first axis-aligned heightfield, in world heights; None on a plane world."""
-    from husky_sim.sensors.raycast import hfield_heights
+    """The first level heightfield's world heights (raycast.level_heightfields); None on a
+    plane world."""
+    from husky_sim.sensors.raycast import level_heightfields
 
-    for geom_id in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_HFIELD):
-        if not np.allclose(data.geom_xmat[geom_id].reshape(3, 3), np.eye(3)):
-            continue
-        field = int(model.geom_dataid[geom_id])
-        heights = hfield_heights(model, field) + data.geom_xpos[geom_id, 2]
-        rows, columns = heights.shape
-        half_x, half_y = model.hfield_size[field][:2]
-        centre = data.geom_xpos[geom_id]
-        return _Ground(
-            heights=np.asarray(heights, dtype=np.float64),
-            origin=(float(centre[0] - half_x), float(centre[1] - half_y)),
-            step=(2.0 * half_x / (columns - 1), 2.0 * half_y / (rows - 1)),
-        )
+    for terrain in level_heightfields(model, data):
+        grid = HeightGrid(terrain.heights + terrain.centre[2], *terrain.half)
+        return _Ground(grid, (float(terrain.centre[0]), float(terrain.centre[1])))
     return None
+
+
+class _Ground(NamedTuple):
+    """A heightfield's world heights, centred on `centre` (x, y) m."""
+
+    grid: HeightGrid
+    centre: tuple[float, float]
+
+    def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear height (m) at world x, y (clamped to the grid)."""
+        return self.grid.height_at(x - self.centre[0], y - self.centre[1])

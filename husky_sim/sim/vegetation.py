@@ -45,9 +45,10 @@ _SINK_M = 0.1  # how far box bases reach below the lowest ground under them
 
 
 @dataclass(frozen=True)
-class GrassPatch:
-    """A tall-grass box as compiled: centre (3,) m world frame (its bottom is centre[2] -
-    half_extents[2]), half extents (3,) m along the patch's own axes, yaw rad about +z."""
+class MarkerBox:
+    """A contact-free box as compiled (a tall-grass patch, a ditch's marker): centre (3,) m
+    world frame (its bottom is centre[2] - half_extents[2]), half extents (3,) m along its own
+    axes, yaw rad about +z."""
 
     geom_id: int
     centre: np.ndarray
@@ -55,19 +56,19 @@ class GrassPatch:
     yaw: float
 
 
-def grass_patches(model: mujoco.MjModel, semantics: GeomSemantics) -> tuple[GrassPatch, ...]:
+def grass_patches(model: mujoco.MjModel, semantics: GeomSemantics) -> tuple[MarkerBox, ...]:
     """Every tall-grass box of a compiled world (static worldbody geoms: model frame = world)."""
     return _boxes_of_class(model, semantics, "tall_grass")
 
 
 def _boxes_of_class(
     model: mujoco.MjModel, semantics: GeomSemantics, class_name: str
-) -> tuple[GrassPatch, ...]:
+) -> tuple[MarkerBox, ...]:
     patches = []
     for geom_id in np.flatnonzero(semantics.class_id == CLASS_IDS[class_name]):
         w, _, _, z = model.geom_quat[geom_id]
         patches.append(
-            GrassPatch(
+            MarkerBox(
                 geom_id=int(geom_id),
                 centre=model.geom_pos[geom_id].copy(),
                 half_extents=model.geom_size[geom_id].copy(),
@@ -264,6 +265,6 @@ def add_ditch_marker(
     )
 
 
-def ditch_markers(model: mujoco.MjModel, semantics: GeomSemantics) -> tuple[GrassPatch, ...]:
-    """Every ditch marker box of a compiled world, as footprints (the GrassPatch fields)."""
+def ditch_markers(model: mujoco.MjModel, semantics: GeomSemantics) -> tuple[MarkerBox, ...]:
+    """Every ditch marker box of a compiled world (its footprint)."""
     return _boxes_of_class(model, semantics, "ditch")
