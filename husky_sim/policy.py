@@ -29,14 +29,21 @@ if TYPE_CHECKING:
     from husky_sim.scenario import ScenarioConfig
 
 
+# The Husky A200's footprint (m, base frame: back, front, right, left; x forward, y left): the
+# extent of its colliding geoms, as the runner reads it from the model (runner.robot_geometry).
+HUSKY_FOOTPRINT = (-0.495, 0.495, -0.332, 0.332)
+
+
 @dataclass(frozen=True)
 class RobotGeometry:
     """Where the sensors sit on the robot: positions (m) of the configured sites in the base
-    body's frame, read from the compiled model at its initial pose (the one source)."""
+    body's frame, read from the compiled model at its initial pose (the one source); and the
+    footprint of its colliding geoms (back, front, right, left, m, base frame)."""
 
     lidar: tuple[float, float, float]
     gnss_antenna: tuple[float, float, float]
     imu: tuple[float, float, float]
+    footprint: tuple[float, float, float, float] = HUSKY_FOOTPRINT
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,14 @@ from husky_sim.control.tracking import CrossTrackStatistics
 from husky_sim.errors import InputError
 from husky_sim.navigation.estimator import PoseEstimator
 from husky_sim.observers import Observer, RecordingObserver
-from husky_sim.policy import Event, Observation, Policy, PolicyContext, RobotGeometry
+from husky_sim.policy import (
+    HUSKY_FOOTPRINT,
+    Event,
+    Observation,
+    Policy,
+    PolicyContext,
+    RobotGeometry,
+)
 from husky_sim.progress import progress_bar
 from husky_sim.recording.outputs import TrajectoryLog, write_metrics
 from husky_sim.results import RunMetrics, RunResult, check_outcome, trajectory_array
@@ -50,6 +57,7 @@ from husky_sim.scenario import ScenarioConfig
 from husky_sim.sensors.sensors_config import SensorsConfig
 from husky_sim.sensors.suite import SensorSuite, attach_sensors
 from husky_sim.sim.husky import ROOT_BODY
+from husky_sim.sim.occupancy import robot_footprint
 from husky_sim.sim.simulation import GroundTruth, Simulation
 from husky_sim.sim.world import build_world
 from husky_sim.types import Twist
@@ -79,13 +87,20 @@ def site_in_base(model: mujoco.MjModel, name: str) -> tuple[float, float, float]
     return (float(position[0]), float(position[1]), float(position[2]))
 
 
-def robot_geometry(model: mujoco.MjModel, sensors: SensorsConfig) -> RobotGeometry:
+def robot_geometry(
+    model: mujoco.MjModel, sensors: SensorsConfig, sim: Simulation | None = None
+) -> RobotGeometry:
     """The sensor mounts from the sites the sensors' configs name (lidar.site, gnss.site,
-    imu.site), in the base frame."""
+    imu.site), in the base frame; with `sim` (kinematics current), the footprint of the
+    robot's colliding geoms (occupancy.robot_footprint; else the Husky's)."""
+    footprint = HUSKY_FOOTPRINT
+    if sim is not None:
+        footprint = robot_footprint(sim.model, sim.data, sim.semantics, ROOT_BODY)
     return RobotGeometry(
         lidar=site_in_base(model, sensors.lidar.site),
         gnss_antenna=site_in_base(model, sensors.gnss.site),
         imu=site_in_base(model, sensors.imu.site),
+        footprint=footprint,
     )
 
 
@@ -185,7 +200,7 @@ class Runner:
         observers = list(self.observers)
         self._suite, self._active = suite, observers
         try:
-            geometry = robot_geometry(sim.model, scenario.sensors)
+            geometry = robot_geometry(sim.model, scenario.sensors, sim)
             context = PolicyContext(
                 scenario, geometry, sim.frame, scenario.simulation.control_period
             )

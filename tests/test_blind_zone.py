@@ -145,3 +145,22 @@ def test_blind_memory_recalls_an_old_rock_only_where_the_new_sweep_is_blind():
     off = BlindMemory(0.0, config)
     off.remember(10.0, rock)
     assert len(off.recall(12.0, moved, near)) == 0
+
+
+def test_blind_memory_keeps_what_was_seen_near_and_defers_to_what_the_sweep_sees():
+    """A rock seen from 2.5 m is remembered, a wall seen from 6 m is not (within_m 4: a point
+    seen from afar comes back off by the heading error times its range); a remembered point
+    within defer_m of an obstacle point of the current sweep gives way to it."""
+    config = BlindZoneConfig(max_radius=3.5)
+    moved = ROBOT + [1.5, 0.0]
+    near = ring_scan(first_ring=1.7) + [1.5, 0.0, 0.0]
+    rock = np.array([[ROBOT[0] + 2.5, ROBOT[1], 0.2]])
+    wall = np.array([[ROBOT[0] + 2.5, ROBOT[1] + y, 1.0] for y in (5.5, 6.0)])
+    memory = BlindMemory(30.0, config)
+    memory.remember(10.0, np.vstack([rock, wall]), ROBOT, within_m=4.0)
+    np.testing.assert_array_equal(memory.recall(12.0, moved, near), rock)
+    # The current sweep sees an obstacle 0.3 m from the remembered rock: that one stands.
+    seen = rock + [0.0, 0.3, 0.0]
+    assert len(memory.recall(12.0, moved, near, seen, defer_m=0.5)) == 0
+    np.testing.assert_array_equal(memory.recall(12.0, moved, near, seen, defer_m=0.2), rock)
+    np.testing.assert_array_equal(memory.recall(12.0, moved, near, seen), rock)  # defer off

@@ -13,6 +13,7 @@ from husky_sim.navigation.goal_check import (
     INSIDE,
     SUBSTITUTE,
     choose_goal,
+    straight_clear,
 )
 from husky_sim.planning.planner_config import RrtConfig
 from husky_sim.planning.rrt import build_cloud_map
@@ -79,3 +80,39 @@ def test_stray_returns_by_a_goal_in_grass_are_no_verdict():
     block = np.vstack([wall(x, 0.2, 1.0) for x in np.arange(-0.5, 0.51, 0.05)])
     filled = choose_goal(cloud_map(np.vstack([stray, block])), (0.0, -0.58), (0.0, 0.3), 0.5, 4.0)
     assert filled.kind == INSIDE
+
+
+def test_the_straight_final_drive_is_judged_by_the_robots_footprint():
+    """straight_clear: the Husky's rectangle (back 0.5, front 0.5, sides 0.33 m, grown by
+    0.1 m) from where it stands to 0.4 m short of the goal."""
+    face = wall(5.0, -3, 3)  # the wall's face at x = 5
+    # A goal 0.8 m from the face, the robot 1.4 m from the goal: its front stops 0.5 m from it.
+    assert straight_clear(cloud_map(face), (2.8, 0.0), (4.2, 0.0), 0.5)
+    # 0.3 m from it: the robot stops 0.4 m short, its bumper 0.2 m from the face (0.07 m beyond
+    # the grown front); 0.1 m behind the face (inside what it belongs to), the bumper would hit.
+    assert straight_clear(cloud_map(face), (3.3, 0.0), (4.7, 0.0), 0.5)
+    assert not straight_clear(cloud_map(face), (3.7, 0.0), (5.1, 0.0), 0.5)
+    # A post beside the way, 0.35 m off its centre line: within the grown side (0.43 m).
+    post = np.array([[3.5, 0.35, 0.5]])
+    assert not straight_clear(cloud_map(post), (2.8, 0.0), (4.2, 0.0), 0.5)
+    # ... and 0.5 m off it: clear; as is one behind the robot's back.
+    assert straight_clear(
+        cloud_map(np.array([[3.5, 0.5, 0.5], [2.1, 0.0, 0.5]])), (2.8, 0.0), (4.2, 0.0), 0.5
+    )
+    assert not straight_clear(cloud_map(np.array([[2.35, 0.0, 0.5]])), (2.8, 0.0), (4.2, 0.0), 0.5)
+
+
+def test_near_a_goal_by_a_wall_blurred_into_the_margin_the_robot_drives_straight():
+    """A goal 0.8 m from a wall whose base the classifier smeared 0.5 m toward it (obstacle
+    points 0.3 m from the goal): no clear point within the precision at the 1 m margin, and
+    a stand-off the robot cannot approach out of. From 1.4 m the footprint sweeps nothing:
+    FINAL, not a skip; from 3 m (beyond final_distance_m) the robot approaches first."""
+    smear = np.vstack([wall(x, -1.0, 1.0) for x in np.arange(4.5, 5.01, 0.05)])
+    goal = (4.2, 0.0)
+    near = choose_goal(cloud_map(smear), (2.8, 0.0), goal, 0.5, 4.0, final_distance_m=2.0)
+    assert near.kind == FINAL and near.point == goal
+    far = choose_goal(cloud_map(smear), (1.2, 0.0), goal, 0.5, 4.0, final_distance_m=2.0)
+    assert far.kind == APPROACH
+    # Without the final drive, it is approached to where the robot stands, plan after plan.
+    assert choose_goal(cloud_map(smear), (2.8, 0.0), goal, 0.5, 4.0).kind == APPROACH
+

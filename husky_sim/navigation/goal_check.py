@@ -13,10 +13,13 @@ things look like that on a classified cloud:
 `choose_goal` returns what to plan to: the goal itself when it is clear; from farther than
 `check_distance_m`, the clear point nearest the goal (an approach point: the plan counts as not
 reaching the goal, and the robot re-plans from there); from nearer, a clear point within the
-mission's precision (reaching it reaches the waypoint); and only when none exists from near,
-and an obstacle point lies within the robot's half length of the goal or no ground was seen
-within the precision of it (the inside of a box, behind its front face), the verdict `inside`
-(the navigator skips the waypoint as inside an obstacle).
+mission's precision (reaching it reaches the waypoint); failing that, from within
+`final_distance_m`, the straight drive to within the precision when the robot's own footprint
+(not the planner's margin) sweeps no obstacle point on the way (`FINAL`: a goal 0.6-1 m from a
+wall, whose base the classifier blurs into the margin); and only when none of these exists
+from near, and obstacle points fill the cells around the goal (a rock, a box) or no ground was
+seen within the precision of it (the inside of a box, behind its front face), the verdict
+`inside` (the navigator skips the waypoint as inside an obstacle).
 
 Pure: numpy and a CloudMap (husky_sim.planning.cloud_map). Frames: world, metres.
 """
@@ -29,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from husky_sim.planning.cloud_map import CloudMap
+from husky_sim.policy import HUSKY_FOOTPRINT
 
 GOAL, APPROACH, SUBSTITUTE, INSIDE = "goal", "approach", "substitute", "inside"
 FINAL = "final"  # the robot stands within 2 precisions of the goal: drive straight to it
@@ -58,14 +62,20 @@ def choose_goal(
     check_distance_m: float,
     search_m: float = 3.0,
     inside_m: float = 0.5,
+    final_distance_m: float = 0.0,
+    footprint: tuple[float, float, float, float] = HUSKY_FOOTPRINT,
+    final_margin_m: float = 0.1,
 ) -> GoalChoice:
     """What to plan to toward `goal` from `robot` on `cloud_map` (see the module docstring).
 
     precision_m: how near the goal counts as reached (a substitute lies within 0.8 of it);
     check_distance_m: from at most this far, a goal with no clear point within the precision is
     judged inside an obstacle when an obstacle point lies within inside_m of it (the robot's
-    half length) or no ground was seen within precision_m of it; search_m: how far from the
-    goal an approach point may lie.
+    half length) and obstacles fill half the seen cells within inside_m, or no ground was seen
+    within precision_m of it; search_m: how far from the goal an approach point may lie;
+    final_distance_m: from at most this far (0: never), the straight drive to within the
+    precision (FINAL) when the robot's footprint (back, front, right, left: m, x forward),
+    grown by final_margin_m, sweeps no obstacle point (`straight_clear`).
     """
     goal_point = np.asarray(goal, dtype=float)
     margin = cloud_map.obstacle_radius + _CLEAR_BY_M
@@ -78,6 +88,10 @@ def choose_goal(
     )
     if substitute is not None:
         return GoalChoice(SUBSTITUTE, substitute, clearance)
+    if distance <= final_distance_m and straight_clear(
+        cloud_map, robot, goal, precision_m, footprint, final_margin_m
+    ):
+        return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance)
     if distance <= check_distance_m and (
         (clearance <= inside_m and _obstacle_share(cloud_map, goal_point, inside_m) >= 0.5)
         or not _ground_seen(cloud_map, goal_point, precision_m)
@@ -99,6 +113,39 @@ def choose_goal(
             return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
         approach = (float(line[clear[0], 0]), float(line[clear[0], 1]))
     return GoalChoice(APPROACH, approach, clearance)
+
+
+def straight_clear(
+    cloud_map: CloudMap,
+    robot: tuple[float, float],
+    goal: tuple[float, float],
+    precision_m: float,
+    footprint: tuple[float, float, float, float] = HUSKY_FOOTPRINT,
+    margin_m: float = 0.1,
+) -> bool:
+    """Whether the robot, turned to the goal and driven straight at it until within
+    0.8 precision_m of it, sweeps no obstacle point of the map with its footprint (back, front,
+    right, left: m, x forward) grown by margin_m (and the map's obstacle voxels' half
+    diagonal): the rectangle from its back where it stands to its front where it stops."""
+    here, there = np.asarray(robot, dtype=float), np.asarray(goal, dtype=float)
+    distance = float(np.hypot(*(there - here)))
+    points = cloud_map.obstacle_points
+    if distance < 1e-9 or len(points) == 0:
+        return True
+    forward = (there - here) / distance
+    travel = max(distance - 0.8 * precision_m, 0.0)
+    back, front, right, left = footprint
+    grow = margin_m + cloud_map.obstacle_voxel / math.sqrt(2.0)
+    offsets = points - here
+    along = offsets @ forward
+    across = offsets @ np.array([-forward[1], forward[0]])
+    swept = (
+        (along >= back - grow)
+        & (along <= travel + front + grow)
+        & (across >= right - grow)
+        & (across <= left + grow)
+    )
+    return not bool(np.any(swept))
 
 
 def _obstacle_share(cloud_map: CloudMap, goal: np.ndarray, within: float) -> float:

@@ -72,6 +72,12 @@ class NavigatorConfig:
     # from at most this far (m); from farther the robot drives to the clear point nearest it and
     # looks again (husky_sim.navigation.goal_check).
     goal_check_distance_m: float = constrained(4.0, positive=True)
+    # ... and from at most this far (m; 0: never) a goal in the margin with no clear point near
+    # it is driven to straight when the robot's footprint, grown by final_margin_m, sweeps no
+    # obstacle point on the way (goal_check.straight_clear): a goal 0.6-1 m from a wall whose
+    # base the classifier blurs into the 1 m margin. Tuning courses 1000-1023 (continuous).
+    final_approach_m: float = constrained(2.0, nonnegative=True)
+    final_margin_m: float = constrained(0.1, nonnegative=True)
     # From the escape_after-th plan without progress on, a not-reached plan heads for the tree
     # node nearest the goal among those at least escape_distance_m away: out of a pocket
     # (a wall between robot and goal hides the ground behind it, so the node nearest the goal
@@ -116,3 +122,14 @@ class NavigatorConfig:
     # 1.1 m, and a trunk within its 0.8 m minimum range. Elsewhere the current sweep decides.
     # 0: the current sweep only, as the thesis.
     blind_memory_s: float = constrained(30.0, nonnegative=True)
+    # ... except those within this distance (m, xy) of the current sweep's own obstacle points:
+    # where it sees an obstacle, it places it; the remembered copy lies where the pose estimate
+    # of its sweep put it (0.3-0.6 m off beside a wall, under an RTK float fix and multipath).
+    # 0: every remembered point in the blind zone.
+    blind_memory_defer_m: float = constrained(0.0, nonnegative=True)
+    # Only obstacle points within this distance (m, xy) of the robot are remembered: the place
+    # of a point seen from afar is off by the heading error times its range (a wall seen from
+    # 6-7 m under a 3 deg error came back 0.5 m nearer, onto a goal beside it). Tuning courses
+    # 1000-1023: 4 m and 6 m both cured that; 4 m let a robot circling a walled-in waypoint
+    # forget the pen's far walls and come back closer, again and again.
+    blind_memory_range_m: float = constrained(6.0, positive=True)

@@ -39,7 +39,14 @@ import numpy as np
 from husky_sim.control.controllers import tracking_errors
 from husky_sim.control.tracking import WaypointTracker
 from husky_sim.errors import InputError
-from husky_sim.navigation.goal_check import APPROACH, FINAL, SUBSTITUTE, choose_goal
+from husky_sim.navigation.goal_check import (
+    APPROACH,
+    FINAL,
+    GOAL,
+    SUBSTITUTE,
+    choose_goal,
+    straight_clear,
+)
 from husky_sim.navigation.local_paths import cost_to_goal, cut_at, local_path, path_side
 from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import NavigatorConfig
@@ -93,6 +100,7 @@ class PlanRecord:
     goal: tuple[float, float]
     path: np.ndarray
     start_clearance: float = math.inf  # m from the start to the nearest obstacle point
+    goal_kind: str = GOAL  # what was planned to (goal_check: goal, approach, substitute, final)
     result: RrtResult | None = None
     traversable: np.ndarray | None = None
     obstacles: np.ndarray | None = None
@@ -140,6 +148,7 @@ class NavigatorPolicy(WaypointPolicy):
         self._resume_at = 0.0
         self._local_for = -1
         self._local_case = ""
+        self._local_final = False  # the local path is the straight final drive (goal_check)
         self._local_from = (0.0, 0.0)  # where the local path was planned
         self._escaping = False  # ... from inside an obstacle's margin
         self.checks = 0  # continuous mode: clear-path checks of a kept path
@@ -311,10 +320,21 @@ class NavigatorPolicy(WaypointPolicy):
         the robot drives round, in the blind zone) was seen before. The tolerance keeps a path
         that grazes the planner's margin from being blocked by perception jitter of a few cm
         (three of four blocks on the obstacle course); the horizon keeps what is seen from afar,
-        sparsely and from one side, from turning the robot away before it is seen up close."""
+        sparsely and from one side, from turning the robot away before it is seen up close. The
+        straight final drive (goal_check FINAL) is clear while the robot's footprint sweeps no
+        obstacle point to the goal (goal_check.straight_clear)."""
         self.checks += 1
         cloud_map = self.perception.perceive(self.cloud, pose, self._radius()).cloud_map
         local = self.local
+        if self._local_final:  # the straight final drive: judged by the robot's footprint
+            return straight_clear(
+                cloud_map,
+                (pose.x, pose.y),
+                self.tracker.target,
+                self.mission.precision,
+                self.context.geometry.footprint,
+                self.config.final_margin_m,
+            )
         ahead = cut_at(
             np.vstack([[pose.x, pose.y], local.waypoints[local.target_index :]]),
             self.config.block_horizon_m,
@@ -384,6 +404,7 @@ class NavigatorPolicy(WaypointPolicy):
         )
         self._local_for = index
         self._local_case = record.case
+        self._local_final = record.goal_kind == FINAL
         self._local_from = (pose.x, pose.y)
         if self.config.mode == "continuous" and side != 0:
             self.side_switches += progress.side == -side
@@ -479,7 +500,14 @@ class NavigatorPolicy(WaypointPolicy):
         # A goal in the margin: near it, a clear point within the precision; from afar, the
         # clear point nearest it (reaching that is not reaching the goal: look again there).
         choice = choose_goal(
-            cloud_map, start, goal, self.mission.precision, config.goal_check_distance_m
+            cloud_map,
+            start,
+            goal,
+            self.mission.precision,
+            config.goal_check_distance_m,
+            final_distance_m=config.final_approach_m,
+            footprint=self.context.geometry.footprint,
+            final_margin_m=config.final_margin_m,
         )
         target = choice.point if choice.kind in (APPROACH, SUBSTITUTE) else goal
         result = plan_rrt_on_map(start, target, cloud_map, rng, config.rrt)
@@ -519,6 +547,7 @@ class NavigatorPolicy(WaypointPolicy):
             goal=goal,
             path=path,
             start_clearance=result.start_clearance,
+            goal_kind=choice.kind,
             result=result,
             traversable=perception.traversable,
             obstacles=perception.obstacles,

@@ -74,8 +74,11 @@ class SweepPerception:
         if config.max_obstacle_height_m > 0:
             seen = seen[~overhead(seen, traversable, config.max_obstacle_height_m)]
         robot = np.array([pose.x, pose.y])
-        obstacles = np.vstack([seen, self._memory.recall(cloud.stamp, robot, traversable)])
-        self._memory.remember(cloud.stamp, seen)
+        recalled = self._memory.recall(
+            cloud.stamp, robot, traversable, seen, config.blind_memory_defer_m
+        )
+        obstacles = np.vstack([seen, recalled])
+        self._memory.remember(cloud.stamp, seen, robot, config.blind_memory_range_m)
         traversable = with_blind_zone(traversable, robot, config.blind_zone, obstacles=obstacles)
         began = time.perf_counter()
         rrt = config.rrt if radius == config.rrt.robot_radius else narrowed(config.rrt, radius)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from husky_sim.planning.cloud_map import as_point, check_cloud
 from husky_sim.planning.planner_config import BlindZoneConfig  # re-exported
@@ -168,10 +169,20 @@ class BlindMemory:
         self.config = config
         self._sweeps: list[tuple[float, np.ndarray]] = []  # (stamp, obstacle points (K, 3))
 
-    def recall(self, stamp: float, robot_xy: np.ndarray, traversable: np.ndarray) -> np.ndarray:
+    def recall(
+        self,
+        stamp: float,
+        robot_xy: np.ndarray,
+        traversable: np.ndarray,
+        seen: np.ndarray | None = None,
+        defer_m: float = 0.0,
+    ) -> np.ndarray:
         """The remembered points (K, 3) of sweeps older than `stamp` by at most `seconds`
         that lie in the blind zone of the sweep `stamp` (its traversable cloud), about
-        `robot_xy`. Older sweeps are forgotten."""
+        `robot_xy`; with `seen` (the sweep's own obstacle points) and defer_m > 0, none within
+        defer_m (xy) of one of those: where the sweep sees an obstacle, it places it (a
+        remembered copy sits wherever the pose estimate of its sweep put it: a wall 0.4 m off
+        under an RTK float fix beside it). Older sweeps are forgotten."""
         self._sweeps = [
             (when, pts) for when, pts in self._sweeps if 0 < stamp - when <= self.seconds
         ]
@@ -180,9 +191,30 @@ class BlindMemory:
         for _, points in self._sweeps:  # a box around the blind zone first: cheap
             kept.append(points[np.abs(points[:, :2] - robot).max(axis=1) <= self.config.max_radius])
         kept = np.vstack(kept)
-        return kept[in_blind_zone(kept, traversable, robot, self.config)]
+        kept = kept[in_blind_zone(kept, traversable, robot, self.config)]
+        if defer_m > 0.0 and seen is not None and len(seen) and len(kept):
+            reach = self.config.max_radius + defer_m
+            seen_xy = seen[np.abs(seen[:, :2] - robot).max(axis=1) <= reach, :2]
+            if len(seen_xy):
+                distance, _ = cKDTree(seen_xy).query(kept[:, :2], distance_upper_bound=defer_m)
+                kept = kept[~np.isfinite(distance)]
+        return kept
 
-    def remember(self, stamp: float, obstacles: np.ndarray) -> None:
-        """Keep a sweep's obstacle points (N, 3), world frame (once per stamp)."""
+    def remember(
+        self,
+        stamp: float,
+        obstacles: np.ndarray,
+        robot_xy: np.ndarray | None = None,
+        within_m: float = math.inf,
+    ) -> None:
+        """Keep a sweep's obstacle points (N, 3), world frame (once per stamp); with
+        `robot_xy`, only those within within_m (xy) of it: a point's place is off by the pose
+        estimate's heading error times its range (a wall seen from 6 m under a 3 deg error
+        comes back 0.3 m nearer the robot), and what the blind zone loses is near."""
         if self.seconds > 0 and all(when != stamp for when, _ in self._sweeps):
-            self._sweeps.append((stamp, check_cloud(obstacles, "obstacles", allow_empty=True)))
+            points = check_cloud(obstacles, "obstacles", allow_empty=True)
+            if robot_xy is not None and math.isfinite(within_m):
+                robot = as_point(robot_xy, "robot_xy")
+                offset = points[:, :2] - robot
+                points = points[np.einsum("ij,ij->i", offset, offset) <= within_m**2]
+            self._sweeps.append((stamp, points))

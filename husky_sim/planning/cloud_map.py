@@ -121,6 +121,7 @@ class CloudMap:
         extent = high + margin - self.origin
         self.shape = (int(extent[1] / self.resolution) + 1, int(extent[0] / self.resolution) + 1)
         self.traversable_points = self._representatives(traversable_xy)
+        self.obstacle_voxel = float(obstacle_voxel)
         self.obstacle_points = self._voxel_centres(obstacle_xy, obstacle_voxel)
         self._classify_cells()
         self._build_grid()
