@@ -115,4 +115,3 @@ def test_near_a_goal_by_a_wall_blurred_into_the_margin_the_robot_drives_straight
     assert far.kind == APPROACH
     # Without the final drive, it is approached to where the robot stands, plan after plan.
     assert choose_goal(cloud_map(smear), (2.8, 0.0), goal, 0.5, 4.0).kind == APPROACH
-

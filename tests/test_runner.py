@@ -12,9 +12,10 @@ import husky_sim
 from husky_sim.control.heading import HeadingConfig
 from husky_sim.navigation.estimator import PoseEstimator
 from husky_sim.observers import BaseObserver, PlanKeeper
-from husky_sim.policy import Action, BasePolicy, Event, Observation
+from husky_sim.policy import HUSKY_FOOTPRINT, Action, BasePolicy, Event, Observation
 from husky_sim.runner import light_event, robot_geometry, site_in_base
 from husky_sim.sensors.sensors_config import SensorsConfig
+from husky_sim.sim.simulation import Simulation
 from husky_sim.sim.world import build_world
 from husky_sim.sim.world_config import WorldConfig
 from husky_sim.types import Twist
@@ -29,6 +30,11 @@ def test_robot_geometry_is_read_from_the_configured_sites():
     assert geometry.gnss_antenna == pytest.approx((0.0, 0.0, 0.80))
     assert geometry.imu == pytest.approx((0.0, 0.0, 0.25))
     assert all(math.isnan(value) for value in site_in_base(model, "no_such_site"))
+    # The footprint: the Husky's default without a simulation, its colliding geoms' with one.
+    assert geometry.footprint == HUSKY_FOOTPRINT
+    sim = Simulation(build_world(WorldConfig(size=(10.0, 10.0))))
+    read = robot_geometry(sim.model, SensorsConfig(), sim).footprint
+    assert read == pytest.approx(HUSKY_FOOTPRINT, abs=0.002)  # 0.99 x 0.664 m
 
 
 def _fix(stamp: float, x: float, y: float, status: int = 4) -> SimpleNamespace:
