@@ -75,7 +75,7 @@ class NavigatorConfig:
     # ... and from at most this far (m; 0: never) a goal in the margin with no clear point near
     # it is driven to straight when the robot's footprint, grown by final_margin_m, sweeps no
     # obstacle point on the way (goal_check.straight_clear): a goal 0.6-1 m from a wall whose
-    # base the classifier blurs into the 1 m margin. Tuning courses 1000-1023 (continuous).
+    # base the classifier blurs into the 1 m margin (found on tuning course 1008, continuous).
     final_approach_m: float = constrained(2.0, nonnegative=True)
     final_margin_m: float = constrained(0.1, nonnegative=True)
     # From the escape_after-th plan without progress on, a not-reached plan heads for the tree
@@ -129,7 +129,7 @@ class NavigatorConfig:
     blind_memory_defer_m: float = constrained(0.0, nonnegative=True)
     # Only obstacle points within this distance (m, xy) of the robot are remembered: the place
     # of a point seen from afar is off by the heading error times its range (a wall seen from
-    # 6-7 m under a 3 deg error came back 0.5 m nearer, onto a goal beside it). Tuning courses
-    # 1000-1023: 4 m and 6 m both cured that; 4 m let a robot circling a walled-in waypoint
-    # forget the pen's far walls and come back closer, again and again.
+    # 6-7 m under a 3 deg error came back 0.5 m nearer, onto a goal beside it: tuning course
+    # 1008). 4 m and 6 m both kept those copies off the goal; 4 m let a robot circling a
+    # walled-in waypoint forget the pen's far walls and come back closer, again and again.
     blind_memory_range_m: float = constrained(6.0, positive=True)
