@@ -35,7 +35,9 @@ from husky_sim.planning.cloud_map import CloudMap
 from husky_sim.policy import HUSKY_FOOTPRINT
 
 GOAL, APPROACH, SUBSTITUTE, INSIDE = "goal", "approach", "substitute", "inside"
-FINAL = "final"  # the robot stands within 2 precisions of the goal: drive straight to it
+# Drive straight to the goal: its footprint sweeps nothing (straight_clear), or it stands within
+# 2 precisions of it with nothing clear nearer.
+FINAL = "final"
 _RING_STEP_M = 0.1  # radial step of the candidate rings around the goal
 _CLEAR_BY_M = (
     0.05  # a candidate's clearance beyond the margin (points on the margin's edge flicker)
