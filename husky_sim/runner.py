@@ -38,6 +38,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from husky_sim.control.heading import heading_for_imu
 from husky_sim.control.tracking import CrossTrackStatistics
 from husky_sim.errors import InputError
 from husky_sim.navigation.estimator import PoseEstimator
@@ -287,7 +288,9 @@ class _Loop:
         start = sim.start
         antenna = geometry.gnss_antenna
         lever_arm = (0.0, 0.0) if not math.isfinite(antenna[0]) else antenna[:2]
-        self.estimator = PoseEstimator(scenario.heading, lever_arm, start.yaw)
+        self.estimator = PoseEstimator(
+            heading_for_imu(scenario.heading, scenario.sensors.imu), lever_arm, start.yaw
+        )
         self.trajectory = TrajectoryLog()
         self.events: list[Event] = []
         self.statistics = CrossTrackStatistics()

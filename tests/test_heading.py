@@ -9,10 +9,12 @@ import pytest
 
 from husky_sim.config import from_mapping
 from husky_sim.control.heading import (
+    DEFAULT_BIAS_PRIOR,
     FusedHeading,
     GnssHeading,
     HeadingConfig,
     ImuHeading,
+    heading_for_imu,
     make_heading_estimator,
 )
 from husky_sim.control.kinematic import step_unicycle
@@ -64,7 +66,8 @@ def _rms_error(estimator, samples, with_rate: bool, skip: float = 10.0) -> float
 def test_fused_heading_beats_gnss_course_and_learns_the_gyro_bias() -> None:
     samples = _drive(np.random.default_rng(7), bias=0.02)
     gnss = _rms_error(GnssHeading(), samples, with_rate=False)
-    fused_estimator = FusedHeading(HeadingConfig(), initial_yaw=0.0)
+    # A gyro 23 times worse than the default IMU's: the prior sized to it.
+    fused_estimator = FusedHeading(HeadingConfig(initial_bias_std=0.04), initial_yaw=0.0)
     fused = _rms_error(fused_estimator, samples, with_rate=True)
     assert 0.02 < gnss < 0.2
     assert fused < 0.5 * gnss
@@ -177,3 +180,73 @@ def test_a_late_fix_does_not_turn_the_fused_clock_back() -> None:
     heading.update(0.05, 0.0, 0.0, None, 1.0)  # stamped 0.05 s, arrived after the 0.1 s sample
     heading.predict(0.2, None, 1.0)
     assert heading.yaw == pytest.approx(0.2, abs=1e-9)
+
+
+def _curves_under_a_float_fix(seed: int, bias: float, seconds: float = 120.0):
+    """Curves at 0.25 m/s (yaw rate 0.25 sin(2 pi t / 25 s)) under RTK float: fixes at 10 Hz
+    with 0.2 m DRMS, 70 % of it Gauss-Markov (30 s), as the GNSS model draws them; gyro samples
+    at 100 Hz with `bias` and 0.06 deg/s noise. Per sample: (t, true pose, rate, fix or None)."""
+    rng = np.random.default_rng(seed)
+    pose, correlated, samples = Pose2D(0.0, 0.0, 0.3), rng.standard_normal(2), []
+    decay = math.exp(-0.1 / 30.0)
+    for tick in range(int(seconds * 100)):
+        t = tick * 0.01
+        w = 0.25 * math.sin(2 * math.pi * t / 25.0)
+        rate = w + bias + math.radians(0.06) * rng.standard_normal()
+        fix = None
+        if tick % 10 == 0:
+            correlated = decay * correlated + math.sqrt(1 - decay**2) * rng.standard_normal(2)
+            white = rng.standard_normal(2)
+            error = 0.2 / math.sqrt(2) * (math.sqrt(0.7) * correlated + math.sqrt(0.3) * white)
+            fix = (pose.x + error[0], pose.y + error[1])
+        samples.append((t, pose, rate, fix))
+        pose = step_unicycle(pose, Twist(0.25, w), 0.01)
+    return samples
+
+
+def _float_errors(samples, config: HeadingConfig) -> tuple[float, float]:
+    """Worst and RMS yaw error (deg) at the fixes after the first 10 s."""
+    heading = FusedHeading(config, initial_yaw=samples[0][1].yaw)
+    errors = []
+    for t, pose, rate, fix in samples:
+        if fix is None:
+            heading.predict(t, None, rate)
+            continue
+        heading.update(t, fix[0], fix[1], None, rate, position_std=0.2)
+        if t >= 10.0:
+            errors.append(abs(wrap_angle(heading.yaw - pose.yaw)))
+    return math.degrees(max(errors)), math.degrees(float(np.sqrt(np.mean(np.square(errors)))))
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_fused_heading_takes_courses_along_curves_under_a_float_fix(seed: int) -> None:
+    """Under RTK float a course needs a 2 m chord (10 sigmas): 8 s of driving, along which the
+    robot turns. The chord's course is compared with the gyro's travel direction averaged over
+    it, so curves still correct the heading: a gyro with a 0.0015 rad/s bias (1.7 sigma of the
+    default IMU's) stays within 7.5 deg. Giving chords up after 0.5 deg of turn, as a filter
+    that takes only straight chords would, leaves the bias to run: 10 deg in 120 s."""
+    samples = _curves_under_a_float_fix(seed, bias=0.0015)
+    worst, rms = _float_errors(samples, HeadingConfig())
+    worst_straight, rms_straight = _float_errors(
+        samples, HeadingConfig(chord_turn_max=math.radians(0.5))
+    )
+    assert worst < 7.5
+    assert rms < 3.5
+    assert worst_straight > 9.5
+    assert rms < 0.55 * rms_straight
+
+
+def test_the_gyro_bias_prior_comes_from_the_imu() -> None:
+    """Unset, the prior is twice the IMU's gyro_bias (the runner fills it); a filter built
+    without an IMU takes twice the default IMU's; a value set in YAML stays."""
+    from husky_sim.sensors.imu import ImuConfig
+
+    assert DEFAULT_BIAS_PRIOR == pytest.approx(2.0 * ImuConfig().gyro_bias)
+    assert HeadingConfig().initial_bias_std is None
+    filled = heading_for_imu(HeadingConfig(), ImuConfig(gyro_bias=math.radians(0.5)))
+    assert filled.initial_bias_std == pytest.approx(2.0 * math.radians(0.5))
+    assert FusedHeading(filled).covariance[1, 1] == pytest.approx(math.radians(1.0) ** 2)
+    assert FusedHeading(HeadingConfig()).covariance[1, 1] == pytest.approx(DEFAULT_BIAS_PRIOR**2)
+    kept = heading_for_imu(HeadingConfig(initial_bias_std=0.01), ImuConfig())
+    assert kept.initial_bias_std == 0.01
+    assert heading_for_imu(HeadingConfig(), ImuConfig(gyro_bias=0.0)).initial_bias_std == 1e-4

@@ -13,15 +13,19 @@ yaw rate (rad/s, about the world z axis) or None where no IMU sample is at hand;
 - `fused`: a two-state Kalman filter (yaw, gyro bias) that integrates every IMU yaw-rate sample
   (trapezoidal rule between samples: at 10 Hz, fixes only, each reversal of a turn on the spot
   left about a degree behind) and is corrected by each GNSS course. A course is the direction of
-  a chord, so it is compared with the filter's yaw at the chord's midpoint, which removes the
-  lag of the plain `gnss` estimate.
+  a chord, so it is compared with the filter's yaw averaged over the chord's time (the yaw at
+  its midpoint in a steady turn), which removes the lag of the plain `gnss` estimate. A chord
+  must be several fix sigmas long, so under a degraded fix (RTK float: 0.2 m) it spans metres
+  and seconds: it is kept while the gyro says the robot turned less than `chord_turn_max` over
+  it, and given up (started afresh) once it turned more, since the average over time is then
+  no longer the direction of travel.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -39,8 +43,10 @@ class HeadingConfig:
     source: which estimator. min_displacement: chord length (m) before a GNSS course is taken.
     The rest tune `fused`: position_std (m) per fix; yaw_rate_std, gyro white noise
     (rad/s/sqrt(Hz)); bias_walk_std, gyro bias random walk (rad/s/sqrt(s)); initial_yaw_std and
-    initial_bias_std (rad/s), the prior; missing_rate_std (rad/s), the yaw-rate uncertainty
-    assumed while no IMU rate arrives.
+    initial_bias_std (rad/s), the prior (None: twice the IMU's `imu.gyro_bias`, which the runner
+    fills in; DEFAULT_BIAS_PRIOR for a filter built without one); missing_rate_std (rad/s), the
+    yaw-rate uncertainty assumed while no IMU rate arrives; chord_turn_max (rad), how far the
+    robot may turn along a chord before the chord is given up.
     """
 
     # Default: `fused`, best in the route experiment (XTE 0.0080 m vs 0.0085 m gnss, 0.087 m imu).
@@ -50,8 +56,13 @@ class HeadingConfig:
     yaw_rate_std: float = constrained(0.01, positive=True)
     bias_walk_std: float = constrained(1e-4, nonnegative=True)
     initial_yaw_std: float = constrained(math.pi, positive=True, unit="deg")
-    initial_bias_std: float = constrained(0.01, positive=True)
+    # A prior ten times the IMU's bias (0.01 rad/s, the old default) let 15 s of noisy 0.1 m
+    # chords teach the filter a bias of -0.004 rad/s on a gyro with none: under the RTK-float
+    # fix that followed, the heading ran 27 deg off in 110 s (tuning course 1008).
+    initial_bias_std: float | None = constrained(None, positive=True)
     missing_rate_std: float = constrained(0.5, positive=True)
+    chord_turn_max: float = constrained(math.radians(30.0), positive=True, unit="deg")
+    course_std: float = constrained(0.0, nonnegative=True, unit="deg")
 
 
 class HeadingEstimator(Protocol):
@@ -137,7 +148,7 @@ class ImuHeading:
         return self.yaw
 
 
-MAX_ANCHOR_AGE_S = 2.0
+MAX_ANCHOR_AGE_S = 30.0  # s: a chord older than this is started afresh
 CHORD_SIGMAS = 10.0  # a course needs a chord of at least this many fix sigmas (~0.1 rad)
 
 
@@ -147,7 +158,7 @@ def _min_chord(min_displacement: float, position_std: float | None) -> float:
         min_displacement
         if position_std is None
         else max(min_displacement, CHORD_SIGMAS * position_std)
-    )  # s: the longest chord time the fused filter turns into a course
+    )
 
 
 # FusedHeading's robustness: a chord's two fixes must have position stds within STD_CHANGE of
@@ -156,6 +167,10 @@ def _min_chord(min_displacement: float, position_std: float | None) -> float:
 STD_CHANGE = 1.5
 GATE_SIGMAS = 3.0
 MAX_REJECTED = 5
+# rad/s: the gyro-bias prior of a filter whose config leaves initial_bias_std unset and that the
+# runner did not match to an IMU: twice the default IMU's 1-sigma (ImuConfig.gyro_bias,
+# 0.05 deg/s; heading.py stays free of the MuJoCo sensors, a test keeps the two in step).
+DEFAULT_BIAS_PRIOR = 2.0 * math.radians(0.05)
 
 
 class FusedHeading:
@@ -175,12 +190,21 @@ class FusedHeading:
         self._yaw, self._bias = wrap_angle(initial_yaw), 0.0
         # covariance [[yaw_yaw, yaw_bias], [yaw_bias, bias_bias]]
         self._yaw_yaw, self._yaw_bias = config.initial_yaw_std**2, 0.0
-        self._bias_bias = config.initial_bias_std**2
+        bias_std = config.initial_bias_std
+        self._bias_bias = (DEFAULT_BIAS_PRIOR if bias_std is None else bias_std) ** 2
         self._time: float | None = None  # s, the time the state is at
         self._sample_rate: float | None = None  # rad/s, the last IMU sample's rate (predict)
-        # t, x, y, yaw estimate, position std at the anchor fix
-        self._anchor: tuple[float, float, float, float, float] | None = None
+        # t, x, y, position std at the anchor fix
+        self._anchor: tuple[float, float, float, float] | None = None
         self._rejected = 0  # consecutive course observations outside the gate
+        self._restart_chord()
+
+    def _restart_chord(self) -> None:
+        """The chord's gyro record from its anchor: the yaw turned since (rad), its extremes,
+        the integrals over time of the travel direction relative to the anchor's yaw (cos and
+        sin of the yaw turned, s) and the chord's duration (s)."""
+        self._turned = self._turned_min = self._turned_max = 0.0
+        self._travel_cos = self._travel_sin = self._chord_time = 0.0
 
     @property
     def yaw(self) -> float:
@@ -226,23 +250,28 @@ class FusedHeading:
         self._time = t if self._time is None else max(self._time, t)
         std = self.config.position_std if position_std is None else max(position_std, 1e-3)
         if self._anchor is None:
-            self._anchor = (t, x, y, self._yaw, std)
+            self._set_anchor(t, x, y, std)
             return self._yaw
-        anchor_time, anchor_x, anchor_y, anchor_yaw, anchor_std = self._anchor
+        anchor_time, anchor_x, anchor_y, anchor_std = self._anchor
         chord = math.hypot(x - anchor_x, y - anchor_y)
         if max(std, anchor_std) > STD_CHANGE * min(std, anchor_std):
             # The fix changed mode (RTK fixed <-> float, DGPS...): the jump between the two
             # solutions is not motion; start the chord afresh.
-            self._anchor = (t, x, y, self._yaw, std)
+            self._set_anchor(t, x, y, std)
+        elif self._turned_max - self._turned_min > self.config.chord_turn_max:
+            # Turned along the chord (a curve, a turn on the spot): the yaw averaged over time is
+            # not the direction of travel any more; start afresh, trusting the gyro meanwhile.
+            self._set_anchor(t, x, y, std)
         elif chord > _min_chord(self.config.min_displacement, position_std):
-            course = math.atan2(y - anchor_y, x - anchor_x)
-            self._correct(course, chord, anchor_yaw, 0.5 * (t - anchor_time), std)
-            self._anchor = (t, x, y, self._yaw, std)
+            self._correct(math.atan2(y - anchor_y, x - anchor_x), chord, std)
+            self._set_anchor(t, x, y, std)
         elif t - anchor_time > MAX_ANCHOR_AGE_S:
-            # Standing (or creeping): a chord spanning a stop and a turn would break the
-            # steady-turn model of `_correct`; start the chord afresh, trusting the gyro meanwhile.
-            self._anchor = (t, x, y, self._yaw, std)
+            self._set_anchor(t, x, y, std)  # standing: the bias, not the fix, would make a course
         return self._yaw
+
+    def _set_anchor(self, t: float, x: float, y: float, std: float) -> None:
+        self._anchor = (t, x, y, std)
+        self._restart_chord()
 
     def _predict(self, dt: float, yaw_rate: float | None) -> None:
         """x' = F x, P' = F P F^T + Q with F = [[1, -dt], [0, 1]] (the identity without a rate,
@@ -251,24 +280,39 @@ class FusedHeading:
         yaw_yaw, yaw_bias, bias_bias = self._yaw_yaw, self._yaw_bias, self._bias_bias
         if yaw_rate is None:
             yaw_yaw += config.missing_rate_std**2 * dt * dt
+            middle = self._turned
         else:
-            self._yaw = wrap_angle(self._yaw + (yaw_rate - self._bias) * dt)
+            turn = (yaw_rate - self._bias) * dt
+            self._yaw = wrap_angle(self._yaw + turn)
+            turned = self._turned + turn
+            middle = 0.5 * (self._turned + turned)
+            self._turned = turned
+            self._turned_min = min(self._turned_min, turned)
+            self._turned_max = max(self._turned_max, turned)
             yaw_yaw += dt * (dt * bias_bias - 2.0 * yaw_bias) + config.yaw_rate_std**2 * dt
             yaw_bias -= dt * bias_bias
+        self._travel_cos += math.cos(middle) * dt
+        self._travel_sin += math.sin(middle) * dt
+        self._chord_time += dt
         self._yaw_yaw, self._yaw_bias = yaw_yaw, yaw_bias
         self._bias_bias = bias_bias + config.bias_walk_std**2 * dt
 
-    def _correct(
-        self, course: float, chord: float, anchor_yaw: float, half_span: float, std: float
-    ) -> None:
-        # Expected course: the yaw halfway along the chord, assuming a steady turn since the
-        # anchor; the observation row is [1, half_span] (the bias turned the yaw back meanwhile).
-        expected = wrap_angle(self._yaw - 0.5 * wrap_angle(self._yaw - anchor_yaw))
+    def _correct(self, course: float, chord: float, std: float) -> None:
+        # Expected course: the anchor's yaw turned by the direction of travel averaged over the
+        # chord's time (exact at constant speed, whatever the path's shape; in a steady turn,
+        # the yaw at the chord's midpoint). The observation row is [1, lag] with lag half the
+        # chord's time (the bias turned the yaw back meanwhile); the turn's spread adds its
+        # uniform variance as model error, for the speed that did vary.
+        config = self.config
+        lag = 0.5 * self._chord_time
+        travel = math.atan2(self._travel_sin, self._travel_cos) if lag > 0.0 else 0.0
+        expected = wrap_angle(self._yaw - self._turned + travel)
         yaw_yaw, yaw_bias, bias_bias = self._yaw_yaw, self._yaw_bias, self._bias_bias
-        along_yaw = yaw_yaw + half_span * yaw_bias  # P H^T
-        along_bias = yaw_bias + half_span * bias_bias
-        variance = 2.0 * std**2 / (chord * chord)
-        innovation_variance = along_yaw + half_span * along_bias + variance
+        along_yaw = yaw_yaw + lag * yaw_bias  # P H^T
+        along_bias = yaw_bias + lag * bias_bias
+        spread = self._turned_max - self._turned_min
+        variance = 2.0 * std**2 / (chord * chord) + spread * spread / 12.0 + config.course_std**2
+        innovation_variance = along_yaw + lag * along_bias + variance
         innovation = wrap_angle(course - expected)
         if innovation**2 > GATE_SIGMAS**2 * innovation_variance and self._rejected < MAX_REJECTED:
             self._rejected += 1  # an outlier (multipath, a skid): skip it, unless they persist
@@ -280,6 +324,15 @@ class FusedHeading:
         self._yaw_yaw = yaw_yaw - gain_yaw * along_yaw  # P - K H P
         self._yaw_bias = yaw_bias - gain_yaw * along_bias
         self._bias_bias = bias_bias - gain_bias * along_bias
+
+
+def heading_for_imu(config: HeadingConfig, imu: Any) -> HeadingConfig:
+    """`config` with an unset gyro-bias prior filled in from the IMU's `gyro_bias` (rad/s,
+    1-sigma; an ImuConfig): twice it, and no less than 1e-4 rad/s (a perfect IMU's filter must
+    still be able to learn a little)."""
+    if config.initial_bias_std is not None:
+        return config
+    return replace(config, initial_bias_std=max(2.0 * float(imu.gyro_bias), 1e-4))
 
 
 def make_heading_estimator(config: HeadingConfig, initial_yaw: float = 0.0) -> HeadingEstimator:
