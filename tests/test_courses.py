@@ -393,3 +393,19 @@ def test_an_unsolvable_attempt_is_redrawn_from_the_next_stream(monkeypatch):
     )
     with pytest.raises(InputError, match=r"^max_attempts: no solvable easy course for seed 7 in 2"):
         generator.generate_course(replace(config, max_attempts=2))
+
+
+def test_every_course_is_fenced_in(courses) -> None:
+    """The terrain ends at the world's edge (a robot going round a feature there fell off it):
+    four 1 m walls stand on the edge, their outer faces on it, occupied on the ground truth."""
+    for course in courses.values():
+        half_x, half_y = (0.5 * value for value in course.world.size)
+        fence = course.world.obstacles[-4:]
+        assert [item.type for item in fence] == ["wall"] * 4
+        assert all(item.extents[2] == pytest.approx(1.0) for item in fence)
+        occupancy = course.occupancy
+        edge = [(0.0, half_y - 0.1), (0.0, 0.1 - half_y), (half_x - 0.1, 3.0), (0.1 - half_x, -3)]
+        assert all(occupancy.occupied_at(x, y) for x, y in edge)
+        outer = [footprint(item).vertices for item in fence]
+        assert max(float(np.abs(v[:, 0]).max()) for v in outer) == pytest.approx(half_x, abs=1e-3)
+        assert max(float(np.abs(v[:, 1]).max()) for v in outer) == pytest.approx(half_y, abs=1e-3)

@@ -80,10 +80,19 @@ def test_fused_heading_locks_on_from_a_wrong_initial_yaw_and_survives_missing_ra
     for t, _, (x, y), rate in samples[:30]:
         yaw = estimator.update(t, x, y, None, rate)
     assert abs(wrap_angle(yaw - samples[29][1].yaw)) < 0.1
-    for t, _, (x, y), _ in samples[30:]:
+    # 27 s without a gyro: GNSS courses alone, which the filter takes as 10 deg noisier than
+    # their fixes say (course_std, for the mast's sway): it keeps within 1.6 times the plain
+    # course's RMS error and ends within 0.2 rad.
+    course, errors, course_errors = GnssHeading(initial_yaw=math.pi), [], []
+    for t, _, (x, y), _ in samples[:30]:
+        course.update(t, x, y, None, None)
+    for t, pose, (x, y), _ in samples[30:]:
         yaw = estimator.update(t, x, y, None, None)
-    pose = samples[-1][1]
-    assert abs(wrap_angle(yaw - pose.yaw)) < 0.15
+        errors.append(wrap_angle(yaw - pose.yaw))
+        course_errors.append(wrap_angle(course.update(t, x, y, None, None) - pose.yaw))
+    rms, course_rms = (float(np.sqrt(np.mean(np.square(e)))) for e in (errors, course_errors))
+    assert rms < 1.6 * course_rms
+    assert abs(errors[-1]) < 0.2
 
 
 def test_imu_yaw_drift_is_what_the_estimator_reports() -> None:

@@ -46,14 +46,18 @@ class HeadingConfig:
     initial_bias_std (rad/s), the prior (None: twice the IMU's `imu.gyro_bias`, which the runner
     fills in; DEFAULT_BIAS_PRIOR for a filter built without one); missing_rate_std (rad/s), the
     yaw-rate uncertainty assumed while no IMU rate arrives; chord_turn_max (rad), how far the
-    robot may turn along a chord before the chord is given up.
+    robot may turn along a chord before the chord is given up; course_std (rad), a course's own
+    error beyond its fixes' (the antenna's sway, wheel slip).
     """
 
     # Default: `fused`, best in the route experiment (XTE 0.0080 m vs 0.0085 m gnss, 0.087 m imu).
     source: str = constrained("fused", choices=HEADING_SOURCES)
     min_displacement: float = constrained(0.10, positive=True)
     position_std: float = constrained(0.01, positive=True)
-    yaw_rate_std: float = constrained(0.01, positive=True)
+    # 30 times the default IMU's white noise: room for what the filter does not model (the
+    # site-frame z rate taken for the yaw rate on tilted ground). 0.01 before; chosen with
+    # course_std on replays of four tuning courses (1003, 1008, 1011, 1015).
+    yaw_rate_std: float = constrained(0.003, positive=True)
     bias_walk_std: float = constrained(1e-4, nonnegative=True)
     initial_yaw_std: float = constrained(math.pi, positive=True, unit="deg")
     # A prior ten times the IMU's bias (0.01 rad/s, the old default) let 15 s of noisy 0.1 m
@@ -62,7 +66,11 @@ class HeadingConfig:
     initial_bias_std: float | None = constrained(None, positive=True)
     missing_rate_std: float = constrained(0.5, positive=True)
     chord_turn_max: float = constrained(math.radians(30.0), positive=True, unit="deg")
-    course_std: float = constrained(0.0, nonnegative=True, unit="deg")
+    # Measured on rough ground (tuning course 1008, RTK fixed): 0.1 m chords' courses scatter
+    # 8 deg about the true yaw (the 0.8 m mast sways, the wheels slip), against the 5 deg their
+    # fixes' sigma alone explains. Added in quadrature, it cut the p95 heading error over those
+    # replays from 2.6-6.1 deg to 1.6-2.7 deg.
+    course_std: float = constrained(math.radians(10.0), nonnegative=True, unit="deg")
 
 
 class HeadingEstimator(Protocol):

@@ -24,7 +24,12 @@ import numpy as np
 
 from husky_sim.courses.config import CourseConfig
 from husky_sim.courses.features import Feature
-from husky_sim.courses.layout import START_CLEARANCE_M, place_clutter, place_features
+from husky_sim.courses.layout import (
+    START_CLEARANCE_M,
+    perimeter_fence,
+    place_clutter,
+    place_features,
+)
 from husky_sim.courses.route import Route, draw_route
 from husky_sim.errors import InputError
 from husky_sim.sim.simulation import StartPose
@@ -137,7 +142,8 @@ def draw_layout(config: CourseConfig, attempt: int) -> tuple[Route, WorldConfig,
         seed=int(terrain_rng.integers(2**31 - 1)),
         terrain=terrain,
         obstacles=tuple(item for feature in features for item in feature.obstacles)
-        + tuple(clutter),
+        + tuple(clutter)
+        + perimeter_fence(half),
     )
     return route, world, features
 

@@ -41,6 +41,10 @@ FEATURE_SPACING_M = 1.5
 OTHER_LEG_CLEARANCE_M = 1.0
 CLUTTER_SPACING_M = 1.0
 EDGE_MARGIN_M = 0.5  # every footprint this far inside the world's edge
+# The fence around the world: its terrain ends at the edge, and a robot that went round a feature
+# there fell off it (tuning course 1018: round a row of parked cars 1.2 m from the edge).
+FENCE_THICKNESS_M = 0.2
+FENCE_HEIGHT_M = 1.0
 _TRIES = 30  # draws of one feature before it is left out
 _END_GAP_M = 2.0  # mid-leg features are centred this far from the leg's ends at least
 
@@ -168,6 +172,20 @@ def _leg_distance(shape: Footprint, leg: LegFrame, trim: float) -> float:
     a, b = np.asarray(leg.at(trim)), np.asarray(leg.at(leg.length - trim))
     line = Footprint(np.array([a, b]))  # a two-vertex polygon: the segment
     return footprint_distance(shape, line)
+
+
+def perimeter_fence(half: tuple[float, float]) -> tuple[ObstacleConfig, ...]:
+    """Four walls along the world's edge, their outer faces on it (`half`: the world's half
+    sizes, m): north and south span the whole width, east and west fit between them."""
+    inset = FENCE_THICKNESS_M / 2.0
+    across = (2.0 * half[0], FENCE_THICKNESS_M, FENCE_HEIGHT_M)
+    along = (2.0 * half[1] - 2.0 * FENCE_THICKNESS_M, FENCE_THICKNESS_M, FENCE_HEIGHT_M)
+    return (
+        obstacle("wall", (0.0, half[1] - inset), 0.0, across),
+        obstacle("wall", (0.0, inset - half[1]), 0.0, across),
+        obstacle("wall", (half[0] - inset, 0.0), math.pi / 2, along),
+        obstacle("wall", (inset - half[0], 0.0), math.pi / 2, along),
+    )
 
 
 def place_clutter(
