@@ -287,7 +287,7 @@ class _Loop:
         self.observers = observers
         start = sim.start
         antenna = geometry.gnss_antenna
-        lever_arm = (0.0, 0.0) if not math.isfinite(antenna[0]) else antenna[:2]
+        lever_arm = (0.0, 0.0, 0.0) if not math.isfinite(antenna[0]) else tuple(antenna)
         self.estimator = PoseEstimator(
             heading_for_imu(scenario.heading, scenario.sensors.imu), lever_arm, start.yaw
         )

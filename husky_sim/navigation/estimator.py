@@ -4,11 +4,14 @@ Pure (no MuJoCo, no simulation): the runner feeds it the GNSS fixes and IMU read
 receives, in the order they arrive, and hands `estimate` to the policy every tick.
 
 The position is the latest valid fix moved from the antenna to the body centre through the
-estimated heading; the heading comes from the configured estimator (husky_sim.control.heading:
-GNSS course, IMU yaw, or both fused). Every IMU sample moves the heading on (`predict`: the
-fused filter integrates its gyro rate, `imu` takes its yaw) and the lever arm with it; every fix
-corrects the heading with its course (`update`) and sets the position. Frames: local ENU metres,
-yaw counter-clockwise from east (rad); the lever arm is in the base frame.
+estimated heading and the IMU's roll and pitch at the fix (the antenna on the Husky's mast is
+0.8 m up: a 5 deg tilt on rough ground moves it 7 cm); the heading comes from the configured
+estimator (husky_sim.control.heading: GNSS course, IMU yaw, or both fused), fed the fixes with
+that tilt's share of the lever arm taken out, so that the mast's sway is no course. Every IMU
+sample moves the heading on (`predict`: the fused filter integrates its gyro rate, `imu` takes
+its yaw) and the lever arm with it; every fix corrects the heading with its course (`update`)
+and sets the position. Frames: local ENU metres, yaw counter-clockwise from east (rad); the
+lever arm is in the base frame.
 """
 
 from __future__ import annotations
@@ -21,13 +24,14 @@ from husky_sim.policy import Estimate
 
 
 class PoseEstimator:
-    """GNSS + IMU -> Estimate. lever_arm: the antenna's (x, y) offset (m) from the body origin
-    in the base frame (RobotGeometry.gnss_antenna); initial_yaw: the heading before any fix."""
+    """GNSS + IMU -> Estimate. lever_arm: the antenna's (x, y) or (x, y, z) offset (m) from the
+    body origin in the base frame (RobotGeometry.gnss_antenna); initial_yaw: the heading before
+    any fix."""
 
     def __init__(
         self,
         heading: HeadingConfig,
-        lever_arm: tuple[float, float],
+        lever_arm: tuple[float, ...],
         initial_yaw: float = 0.0,
     ) -> None:
         self._heading = make_heading_estimator(heading, initial_yaw=initial_yaw)
@@ -35,8 +39,10 @@ class PoseEstimator:
         # every sample.
         self._reads_imu_yaw = heading.source == "imu"
         self._arm_x, self._arm_y = float(lever_arm[0]), float(lever_arm[1])
+        self._arm_z = float(lever_arm[2]) if len(lever_arm) > 2 else 0.0
         self._imu: Any = None
         self._antenna: tuple[float, float] = (math.nan, math.nan)  # the latest valid fix, m
+        self._tilt: tuple[float, float] = (0.0, 0.0)  # roll, pitch (rad) at that fix
         self.estimate = Estimate(yaw=initial_yaw)
 
     def on_measurement(self, name: str, measurement: Any) -> None:
@@ -63,22 +69,40 @@ class PoseEstimator:
         ):  # FixStatus.NO_FIX (sensors.gnss imports mujoco)
             return
         imu = self._imu
-        imu_yaw = float(imu.roll_pitch_yaw()[2]) if imu is not None else None
-        imu_rate = float(imu.angular_velocity[2]) if imu is not None else None
-        # The estimator's GNSS course is the antenna's: the same as the body's on a rigid robot.
+        imu_yaw = imu_rate = None
+        tilt = (0.0, 0.0)
+        if imu is not None:
+            roll, pitch, imu_yaw = (float(angle) for angle in imu.roll_pitch_yaw())
+            imu_rate = float(imu.angular_velocity[2])
+            tilt = (roll, pitch)
+        # The heading's course is the antenna's as if the robot stood level (the same as the
+        # body's on a rigid robot that does not turn): the tilt's share of the arm comes off.
+        level = _arm_offset(self._arm_x, self._arm_y, self._arm_z, (0.0, 0.0), self.estimate.yaw)
+        tilted = _arm_offset(self._arm_x, self._arm_y, self._arm_z, tilt, self.estimate.yaw)
+        x, y = fix.x - (tilted[0] - level[0]), fix.y - (tilted[1] - level[1])
         covariance = fix.position_covariance
         horizontal_std = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
-        yaw = self._heading.update(fix.stamp, fix.x, fix.y, imu_yaw, imu_rate, horizontal_std)
-        self._antenna = (fix.x, fix.y)
+        yaw = self._heading.update(fix.stamp, x, y, imu_yaw, imu_rate, horizontal_std)
+        self._antenna, self._tilt = (fix.x, fix.y), tilt
         self._set(yaw, fix.stamp)
 
     def _set(self, yaw: float, fix_time: float) -> None:
         """The estimate for heading `yaw` (rad) and the latest fix (stamped fix_time s)."""
-        cos, sin = math.cos(yaw), math.sin(yaw)
         x, y = self._antenna  # NaN before the first fix: the estimate stays invalid
-        self.estimate = Estimate(
-            x=x - (cos * self._arm_x - sin * self._arm_y),
-            y=y - (sin * self._arm_x + cos * self._arm_y),
-            yaw=yaw,
-            fix_time=fix_time,
-        )
+        arm_x, arm_y = _arm_offset(self._arm_x, self._arm_y, self._arm_z, self._tilt, yaw)
+        self.estimate = Estimate(x=x - arm_x, y=y - arm_y, yaw=yaw, fix_time=fix_time)
+
+
+def _arm_offset(
+    arm_x: float, arm_y: float, arm_z: float, tilt: tuple[float, float], yaw: float
+) -> tuple[float, float]:
+    """The lever arm (base frame, m) in the world's x and y for roll, pitch = tilt and `yaw`
+    (rad): Rz(yaw) Ry(pitch) Rx(roll) arm, its horizontal part."""
+    roll, pitch = tilt
+    cos_roll, sin_roll = math.cos(roll), math.sin(roll)
+    cos_pitch, sin_pitch = math.cos(pitch), math.sin(pitch)
+    rolled_y = cos_roll * arm_y - sin_roll * arm_z
+    rolled_z = sin_roll * arm_y + cos_roll * arm_z
+    pitched_x = cos_pitch * arm_x + sin_pitch * rolled_z
+    cos, sin = math.cos(yaw), math.sin(yaw)
+    return cos * pitched_x - sin * rolled_y, sin * pitched_x + cos * rolled_y
