@@ -100,6 +100,27 @@ def test_escape_path_heads_for_the_far_node_nearest_the_goal():
     assert escape_path(tree, goal, 10.0, fallback) is fallback
 
 
+def test_escape_path_moves_on_from_where_the_visit_already_looked():
+    """Along a wide obstacle (y = 0 its face, the goal behind it): the far node nearest the
+    goal is where the robot looked from before, so the node beyond the other end is taken; when
+    every far node is near an earlier look, the nearest to the goal again."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from husky_sim.navigation.local_paths import escape_path
+
+    nodes = np.array([[0, 0], [1.5, 0], [3, 0], [4.5, 0], [6.5, 0], [-1.5, 0], [-3.5, 0]])
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5])
+    tree = SimpleNamespace(nodes=nodes.astype(float), parents=parents)
+    goal, fallback = (1.0, 5.0), np.zeros((1, 2))
+    np.testing.assert_allclose(escape_path(tree, goal, 3.0, fallback), nodes[[0, 1, 2]])
+    looked = np.array([[3.2, 0.1]])
+    np.testing.assert_allclose(escape_path(tree, goal, 3.0, fallback, looked), nodes[[0, 5, 6]])
+    everywhere = np.array([[3.2, 0.1], [-3.0, 0.0], [6.0, 0.0]])
+    np.testing.assert_allclose(escape_path(tree, goal, 3.0, fallback, everywhere), nodes[[0, 1, 2]])
+
+
 @pytest.mark.slow
 def test_a_target_behind_the_robot_is_turned_to_on_the_spot(tmp_path):
     import numpy as np
@@ -131,7 +152,8 @@ def test_truncate_keeps_the_first_metres_of_a_path():
 @pytest.mark.slow
 def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path):
     """Continuous mode: the periodic plans around a walled-in waypoint are not attempts, so
-    the stall timeout is what ends the circling; the next waypoint is then reached."""
+    the stall timeout is what ends the circling; the next waypoint is then reached. (The skip
+    comes at about 71 s, the robot 8-10 m from the next waypoint: 160 s leave room for that.)"""
     walls = ", ".join(
         f"{{type: wall, pos: [{x}, {y}], yaw: {yaw}, size: [7.3, 0.3, 1.5]}}"
         for x, y, yaw in ((5, 3.5, 0), (5, -3.5, 0), (1.5, 0, 90), (8.5, 0, 90))
@@ -139,7 +161,7 @@ def test_a_waypoint_walled_in_is_skipped_when_the_robot_gets_no_closer(tmp_path)
     text = (
         write(tmp_path, walls, "[[5, 0], [-6, 6]]")
         .read_text()
-        .replace("duration: 200", "duration: 120")
+        .replace("duration: 200", "duration: 160")
         .replace(
             "navigator: {classifier: ground_truth,",
             "navigator: {mode: continuous, stall_timeout_s: 20, classifier: ground_truth,",

@@ -55,12 +55,14 @@ def _around_a_wall(side_tries: int):
 
 def test_continuous_mode_keeps_to_the_side_its_detour_takes() -> None:
     """Without the hysteresis every re-plan is a fresh random tree: on this seed the robot
-    takes the other side of the wall 8 times and crosses the line to the goal 4 times; with
-    it, once each (the first side seen blocked at its end), and it is through in 124 s."""
+    takes the other side of the wall 4 times and is through in 146 s (8 times, crossing the
+    line to the goal 4 times, before escapes moved on from where the visit had looked); with
+    it, once (the first side seen blocked at its end), and it is through in 124 s."""
     policy, run, crossings, clearance = _around_a_wall(side_tries=0)
-    assert policy.side_switches >= 5 and crossings >= 3
+    assert policy.side_switches >= 3
+    without = run.times[-1]
     policy, run, crossings, clearance = _around_a_wall(side_tries=3)
-    assert run.done and not policy.skips and run.times[-1] < 130.0
+    assert run.done and not policy.skips and run.times[-1] < min(130.0, without - 10.0)
     assert policy.side_switches <= 1 and crossings <= 1 and policy.side_plans >= 1
     assert clearance > 0.9
     # metrics.json carries both counters.

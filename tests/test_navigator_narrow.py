@@ -12,7 +12,7 @@ def _gap_scenario(**navigator) -> dict:
     ]
     return {
         "name": "narrow_gap",
-        "duration": 150,
+        "duration": 200,  # five plans along the wall (~100 s), narrowed, then ~40 s through
         "world": {"size": [24, 24], "obstacles": walls},
         "start": {"x": -5.0, "y": 0.0, "yaw": 0},
         "mission": {"route": {"waypoints_xy": [[4.0, 0.0]]}, "precision": 0.5},

@@ -164,7 +164,8 @@ def test_a_navigator_run_that_skips_an_occupied_goal_succeeds_with_the_truth_sai
     assert [skip["truth"] for skip in metrics.skips] == [INSIDE]
     assert metrics.success and metrics.false_skips == 0 and metrics.collisions == 0
     assert metrics.reason.startswith("all reachable waypoints reached: 1 of 2 waypoints reached")
-    assert 1.0 <= metrics.path_length_ratio < 3.0 and metrics.time_ratio >= 1.0
+    # The driven distance counts the approach to the skipped goal: 12-15 m against 4.6 m.
+    assert 1.0 <= metrics.path_length_ratio < 4.0 and metrics.time_ratio >= 1.0
     assert 0.3 < metrics.min_clearance_m < 5.0
     import json
 

@@ -26,10 +26,12 @@ def local_path(
     config: NavigatorConfig,
     escape: bool,
     committed: bool = False,
+    looked_from: np.ndarray | None = None,
 ) -> tuple[str, np.ndarray]:
     """The plan's case (`reached`, `not_reached`, `unreachable`) and the path (K, 2) m, world
     frame, from `start` that the robot follows: the smoothed, decimated RRT path; to the node
-    nearest an unseen goal (`escape`: among those escape_distance_m away), less its last
+    nearest an unseen goal (`escape`: among those escape_distance_m away, from the start and,
+    where the tree has such nodes, from every point in `looked_from`), less its last
     trim_unreached_m (and at most max_unreached_path_m long in stop_and_plan, or when
     `committed`: followed to its end unchecked); only the start when the goal is inside an
     obstacle."""
@@ -38,7 +40,7 @@ def local_path(
     case = "reached" if result.goal_reached else "not_reached"
     path = result.path
     if case == "not_reached" and escape:
-        path = escape_path(result.tree, goal, config.escape_distance_m, path)
+        path = escape_path(result.tree, goal, config.escape_distance_m, path, looked_from)
     if case == "not_reached":
         path = trim(path, config.trim_unreached_m)
         if config.mode == "stop_and_plan" or committed:
@@ -49,9 +51,14 @@ def local_path(
     return case, path
 
 
-def escape_path(tree, goal, distance: float, fallback: np.ndarray) -> np.ndarray:
+def escape_path(
+    tree, goal, distance: float, fallback: np.ndarray, looked_from: np.ndarray | None = None
+) -> np.ndarray:
     """Root-to-node path of the start tree's node nearest `goal` among those at least
-    `distance` from the root; `fallback` when the tree has no such node."""
+    `distance` from the root; `fallback` when the tree has no such node. `looked_from` (K, 2):
+    where this visit planned before; nodes `distance` from all of them go first, so that a
+    robot along a wide obstacle (a row of parked cars) moves on toward its ends instead of
+    back to where it already looked."""
     nodes, parents = tree.nodes, tree.parents
     rooted = np.zeros(len(nodes), dtype=bool)  # nodes of the tree grown from node 0
     rooted[0] = True
@@ -60,6 +67,13 @@ def escape_path(tree, goal, distance: float, fallback: np.ndarray) -> np.ndarray
     away = rooted & (np.hypot(*(nodes - nodes[0]).T) >= distance)
     if not away.any():
         return fallback
+    if looked_from is not None and len(looked_from):
+        gaps = np.hypot(
+            *(nodes[:, None, :] - np.asarray(looked_from)[None, :, :]).transpose(2, 0, 1)
+        )
+        unseen = away & (gaps.min(axis=1) >= distance)
+        if unseen.any():
+            away = unseen
     candidates = np.flatnonzero(away)
     index = int(candidates[np.argmin(np.hypot(*(nodes[candidates] - np.asarray(goal)).T))])
     chain = []

@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
@@ -117,6 +117,7 @@ class _Progress:
     stall_since: float = 0.0  # ... the robot has not come since this time
     side: int = 0  # continuous mode: the side (+1 left, -1 right) its detour takes, 0 none yet
     narrow: bool = False  # planned with the narrowed margin (config.narrow_robot_radius_m)
+    looked_from: list[tuple[float, float]] = field(default_factory=list)  # its counted plans
 
 
 class NavigatorPolicy(WaypointPolicy):
@@ -364,6 +365,8 @@ class NavigatorPolicy(WaypointPolicy):
             progress.attempts += 1
         perception = self.perception.perceive(self.cloud, pose, self._radius())
         record = self._run_planner(pose, goal, index, perception)
+        if not periodic:
+            progress.looked_from.append((pose.x, pose.y))
         if self.config.mode == "continuous" and not only_if_closer:
             record = self._keep_side(record, pose, goal, index, perception)
         side = path_side(record.path, (pose.x, pose.y), goal, SIDE_MIN_M)
@@ -513,11 +516,14 @@ class NavigatorPolicy(WaypointPolicy):
         result = plan_rrt_on_map(start, target, cloud_map, rng, config.rrt)
         escape = self._progress.attempts >= config.escape_after
         committed = self._stuck()
-        case, path = local_path(result, start, target, cloud_map, config, escape, committed)
+        looked = np.array(self._progress.looked_from, dtype=float).reshape(-1, 2)
+        case, path = local_path(result, start, target, cloud_map, config, escape, committed, looked)
         if case == "not_reached" and len(path) < 2 and not escape:
             # No node nearer the goal than the robot (it faces what hides the goal): a way out
             # of the pocket now, rather than a skip.
-            case, path = local_path(result, start, target, cloud_map, config, True, committed)
+            case, path = local_path(
+                result, start, target, cloud_map, config, True, committed, looked
+            )
         limit = config.max_reached_path_m
         cut = (
             case == "reached"
