@@ -13,12 +13,12 @@ yaw rate (rad/s, about the world z axis) or None where no IMU sample is at hand;
 - `fused`: a two-state Kalman filter (yaw, gyro bias) that integrates every IMU yaw-rate sample
   (trapezoidal rule between samples: at 10 Hz, fixes only, each reversal of a turn on the spot
   left about a degree behind) and is corrected by each GNSS course. A course is the direction of
-  a chord, so it is compared with the filter's yaw averaged over the chord's time (the yaw at
-  its midpoint in a steady turn), which removes the lag of the plain `gnss` estimate. A chord
-  must be several fix sigmas long, so under a degraded fix (RTK float: 0.2 m) it spans metres
-  and seconds: it is kept while the gyro says the robot turned less than `chord_turn_max` over
-  it, and given up (started afresh) once it turned more, since the average over time is then
-  no longer the direction of travel.
+  a chord, so it is compared with the gyro's direction of travel averaged over the chord's time
+  (exact at constant speed; the yaw at the chord's midpoint in a steady turn), which removes the
+  lag of the plain `gnss` estimate. A chord must be several fix sigmas long, so under a degraded
+  fix (RTK float: 0.2 m) it spans metres and seconds: it is kept while the gyro says the robot
+  turned less than `chord_turn_max` along it, and started afresh once it turned more (the speed
+  along it is unknown, and the more it turned the more a change of speed moves the average).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class HeadingConfig:
     error beyond its fixes' (the antenna's sway, wheel slip).
     """
 
-    # Default: `fused`, best in the route experiment (XTE 0.0080 m vs 0.0085 m gnss, 0.087 m imu).
+    # Default: `fused`, best in the route experiment (XTE 0.0087 m vs 0.0109 m gnss, 0.087 m imu).
     source: str = constrained("fused", choices=HEADING_SOURCES)
     min_displacement: float = constrained(0.10, positive=True)
     position_std: float = constrained(0.01, positive=True)
@@ -267,8 +267,9 @@ class FusedHeading:
             # solutions is not motion; start the chord afresh.
             self._set_anchor(t, x, y, std)
         elif self._turned_max - self._turned_min > self.config.chord_turn_max:
-            # Turned along the chord (a curve, a turn on the spot): the yaw averaged over time is
-            # not the direction of travel any more; start afresh, trusting the gyro meanwhile.
+            # Turned along the chord (a curve, a turn on the spot): with the speed unknown, the
+            # average over time no longer gives the direction of travel; start afresh, trusting
+            # the gyro meanwhile.
             self._set_anchor(t, x, y, std)
         elif chord > _min_chord(self.config.min_displacement, position_std):
             self._correct(math.atan2(y - anchor_y, x - anchor_x), chord, std)
