@@ -38,11 +38,16 @@ class PoseEstimator:
         # Only the `imu` source reads the IMU's yaw: the others are spared its Euler angles at
         # every sample.
         self._reads_imu_yaw = heading.source == "imu"
-        self._arm_x, self._arm_y = float(lever_arm[0]), float(lever_arm[1])
-        self._arm_z = float(lever_arm[2]) if len(lever_arm) > 2 else 0.0
+        self._arm = (
+            float(lever_arm[0]),
+            float(lever_arm[1]),
+            float(lever_arm[2]) if len(lever_arm) > 2 else 0.0,
+        )
         self._imu: Any = None
         self._antenna: tuple[float, float] = (math.nan, math.nan)  # the latest valid fix, m
-        self._tilt: tuple[float, float] = (0.0, 0.0)  # roll, pitch (rad) at that fix
+        # The arm's horizontal part (forward, left: m) at that fix's roll and pitch: only the
+        # yaw turns it between fixes.
+        self._level_arm: tuple[float, float] = self._arm[:2]
         self.estimate = Estimate(yaw=initial_yaw)
 
     def on_measurement(self, name: str, measurement: Any) -> None:
@@ -77,32 +82,35 @@ class PoseEstimator:
             tilt = (roll, pitch)
         # The heading's course is the antenna's as if the robot stood level (the same as the
         # body's on a rigid robot that does not turn): the tilt's share of the arm comes off.
-        level = _arm_offset(self._arm_x, self._arm_y, self._arm_z, (0.0, 0.0), self.estimate.yaw)
-        tilted = _arm_offset(self._arm_x, self._arm_y, self._arm_z, tilt, self.estimate.yaw)
+        level_arm = _level_arm(self._arm, tilt)
+        level = _rotated(self._arm[:2], self.estimate.yaw)
+        tilted = _rotated(level_arm, self.estimate.yaw)
         x, y = fix.x - (tilted[0] - level[0]), fix.y - (tilted[1] - level[1])
         covariance = fix.position_covariance
         horizontal_std = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
         yaw = self._heading.update(fix.stamp, x, y, imu_yaw, imu_rate, horizontal_std)
-        self._antenna, self._tilt = (fix.x, fix.y), tilt
+        self._antenna, self._level_arm = (fix.x, fix.y), level_arm
         self._set(yaw, fix.stamp)
 
     def _set(self, yaw: float, fix_time: float) -> None:
         """The estimate for heading `yaw` (rad) and the latest fix (stamped fix_time s)."""
         x, y = self._antenna  # NaN before the first fix: the estimate stays invalid
-        arm_x, arm_y = _arm_offset(self._arm_x, self._arm_y, self._arm_z, self._tilt, yaw)
+        arm_x, arm_y = _rotated(self._level_arm, yaw)
         self.estimate = Estimate(x=x - arm_x, y=y - arm_y, yaw=yaw, fix_time=fix_time)
 
 
-def _arm_offset(
-    arm_x: float, arm_y: float, arm_z: float, tilt: tuple[float, float], yaw: float
-) -> tuple[float, float]:
-    """The lever arm (base frame, m) in the world's x and y for roll, pitch = tilt and `yaw`
-    (rad): Rz(yaw) Ry(pitch) Rx(roll) arm, its horizontal part."""
+def _level_arm(arm: tuple[float, float, float], tilt: tuple[float, float]) -> tuple[float, float]:
+    """The lever arm (x, y, z: m, base frame) turned by roll, pitch = `tilt` (rad), Ry(pitch)
+    Rx(roll) arm: its horizontal part (forward, left) in the frame the yaw turns."""
+    arm_x, arm_y, arm_z = arm
     roll, pitch = tilt
     cos_roll, sin_roll = math.cos(roll), math.sin(roll)
-    cos_pitch, sin_pitch = math.cos(pitch), math.sin(pitch)
     rolled_y = cos_roll * arm_y - sin_roll * arm_z
     rolled_z = sin_roll * arm_y + cos_roll * arm_z
-    pitched_x = cos_pitch * arm_x + sin_pitch * rolled_z
+    return math.cos(pitch) * arm_x + math.sin(pitch) * rolled_z, rolled_y
+
+
+def _rotated(vector: tuple[float, float], yaw: float) -> tuple[float, float]:
+    """`vector` (m) turned by `yaw` (rad) about z: Rz(yaw) vector."""
     cos, sin = math.cos(yaw), math.sin(yaw)
-    return cos * pitched_x - sin * rolled_y, sin * pitched_x + cos * rolled_y
+    return cos * vector[0] - sin * vector[1], sin * vector[0] + cos * vector[1]

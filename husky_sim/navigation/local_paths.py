@@ -68,10 +68,9 @@ def escape_path(
     if not away.any():
         return fallback
     if looked_from is not None and len(looked_from):
-        gaps = np.hypot(
-            *(nodes[:, None, :] - np.asarray(looked_from)[None, :, :]).transpose(2, 0, 1)
-        )
-        unseen = away & (gaps.min(axis=1) >= distance)
+        offsets = nodes[:, None, :] - np.asarray(looked_from)[None, :, :]  # (nodes, looks, 2)
+        gaps = np.hypot(offsets[..., 0], offsets[..., 1]).min(axis=1)
+        unseen = away & (gaps >= distance)
         if unseen.any():
             away = unseen
     candidates = np.flatnonzero(away)
