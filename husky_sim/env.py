@@ -25,6 +25,9 @@ Spec (OrderedDict, in this order):
 - heading (1,) float64: the estimated yaw (rad, counter-clockwise from east, in [-pi, pi]).
 - imu (10,) float64: angular velocity (rad/s, 3), linear acceleration (m/s^2, 3), orientation
   quaternion (w, x, y, z); zeros and (1, 0, 0, 0) before the first reading.
+- odometry (2,) float64: the wheel odometry's forward speed (m/s) and the yaw rate its sides
+  imply (rad/s) over its latest period; zeros before the first reading (and with
+  sensors.odometry disabled).
 - goal (2,) float64: the current waypoint of the scenario's mission route from the estimated
   pose: distance (m) and bearing (rad, from the heading, counter-clockwise, in [-pi, pi]);
   zeros without a mission, before the first fix and once every waypoint is reached.
@@ -245,6 +248,7 @@ class NavigationTask(control.Task):
         )
         result["heading"] = specs.BoundedArray((1,), np.float64, -math.pi, math.pi, "heading")
         result["imu"] = specs.Array((10,), np.float64, name="imu")
+        result["odometry"] = specs.Array((2,), np.float64, name="odometry")
         result["goal"] = specs.BoundedArray(
             (2,), np.float64, [0.0, -math.pi], [inf, math.pi], name="goal"
         )
@@ -280,6 +284,12 @@ class NavigationTask(control.Task):
             reading[3:6] = imu.linear_acceleration
             reading[6:] = imu.orientation
         result["imu"] = reading
+        odometry = latest.get("odometry")
+        result["odometry"] = np.array(
+            [0.0, 0.0]
+            if odometry is None
+            else [odometry.linear_velocity, odometry.angular_velocity]
+        )
         result["goal"] = self._goal(estimate)
         if self.lidar:
             result["lidar"] = range_image(latest.get("lidar"), self.scenario.sensors.lidar)

@@ -58,9 +58,10 @@ class PolicyContext:
 
 @dataclass(frozen=True)
 class Estimate:
-    """What the robot believes of its pose: the body centre from the latest GNSS fix, moved
-    from the antenna through the estimated heading (x, y m), and the heading estimate (yaw rad).
-    fix_time: stamp (s) of that fix; -inf before the first."""
+    """What the robot believes of its pose: the body centre (x, y m; husky_sim.navigation.
+    estimator: GNSS fixes moved from the antenna, rolled on by the wheel odometry) and the
+    heading estimate (yaw rad). fix_time: stamp (s) of the latest fix; -inf before the
+    first."""
 
     x: float = math.nan
     y: float = math.nan

@@ -289,7 +289,10 @@ class _Loop:
         antenna = geometry.gnss_antenna
         lever_arm = (0.0, 0.0, 0.0) if not math.isfinite(antenna[0]) else tuple(antenna)
         self.estimator = PoseEstimator(
-            heading_for_imu(scenario.heading, scenario.sensors.imu), lever_arm, start.yaw
+            heading_for_imu(scenario.heading, scenario.sensors.imu),
+            lever_arm,
+            start.yaw,
+            scenario.position,
         )
         self.trajectory = TrajectoryLog()
         self.events: list[Event] = []

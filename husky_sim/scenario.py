@@ -14,6 +14,7 @@ from husky_sim.control.controllers import ControllerConfig
 from husky_sim.control.heading import HeadingConfig
 from husky_sim.courses.config import CourseConfig
 from husky_sim.errors import InputError
+from husky_sim.navigation.estimator import PositionConfig
 from husky_sim.navigation.mission_config import MissionConfig, NavigatorConfig
 from husky_sim.resources import worlds_dir
 from husky_sim.sensors.sensors_config import SensorsConfig
@@ -46,6 +47,7 @@ class ScenarioConfig:
     navigator: NavigatorConfig | None = None  # with a mission: plan around obstacles (Fig 8.6)
     controller: ControllerConfig = ControllerConfig()
     heading: HeadingConfig = HeadingConfig()
+    position: PositionConfig = PositionConfig()
     sensors: SensorsConfig = SensorsConfig()
     # A procedural course (husky_sim.courses): its world, start and route replace the three.
     course: CourseConfig | None = None

@@ -58,18 +58,23 @@ def test_the_specs_follow_the_scenario():
     np.testing.assert_allclose(action.minimum, [-0.8, -2.0])
     np.testing.assert_allclose(action.maximum, [0.8, 2.0])
     spec = env.observation_spec()
-    assert list(spec) == ["gnss", "heading", "imu", "goal"]
-    assert [spec[key].shape for key in spec] == [(4,), (1,), (10,), (2,)]
+    assert list(spec) == ["gnss", "heading", "imu", "odometry", "goal"]
+    assert [spec[key].shape for key in spec] == [(4,), (1,), (10,), (2,), (2,)]
     assert env.control_timestep() == pytest.approx(0.1)
     assert env.discount_spec().minimum == 0.0 and env.discount_spec().maximum == 1.0
     first = env.reset().observation
     np.testing.assert_array_equal(first["imu"], [0, 0, 0, 0, 0, 0, 1, 0, 0, 0])
+    np.testing.assert_array_equal(first["odometry"], [0.0, 0.0])
     np.testing.assert_array_equal(first["goal"], [0.0, 0.0])  # no fix yet
     observation = env.step(np.zeros(2)).observation
     assert observation["gnss"][3] >= 1  # a fix with a quality
     distance, bearing = observation["goal"]
     assert distance == pytest.approx(3.0, abs=0.1) and abs(bearing) < 0.1  # straight ahead
     assert abs(observation["imu"][5] - 9.81) < 0.2  # the accelerometer feels gravity
+    for _ in range(20):  # 2 s at full speed ahead: the wheels read the speed
+        observation = env.step(np.array([0.8, 0.0])).observation
+    speed, turn = observation["odometry"]
+    assert speed == pytest.approx(0.8, abs=0.05) and abs(turn) < 0.05
 
 
 def test_same_seed_same_actions_same_observations():

@@ -15,12 +15,13 @@ from husky_sim.sensors.camera import Camera
 from husky_sim.sensors.gnss import Gnss
 from husky_sim.sensors.imu import Imu
 from husky_sim.sensors.lidar import Lidar
+from husky_sim.sensors.odometry import WheelOdometry
 from husky_sim.sensors.raycast import Raycaster
 from husky_sim.sensors.sensors_config import SensorsConfig  # re-exported
 from husky_sim.sim.simulation import Simulation
 
 # Child-seed index per sensor: adding a sensor never changes another sensor's noise.
-_STREAMS = {"gnss": 1, "imu": 2, "lidar": 3, "camera": 4}
+_STREAMS = {"gnss": 1, "imu": 2, "lidar": 3, "camera": 4, "odometry": 5}
 
 
 @dataclass
@@ -46,6 +47,12 @@ def attach_sensors(sim: Simulation, config: SensorsConfig, seed: int) -> SensorS
     suite = SensorSuite()
     if config.lidar.enabled or config.gnss.enabled:
         suite.raycaster = Raycaster.from_model(sim.model, sim.data, sim.semantics)
+    # The odometry first: a fix and an odometry reading of the same instant arrive in that order,
+    # so the position filter has rolled to the fix's stamp when the fix corrects it.
+    if config.odometry.enabled:
+        odometry = WheelOdometry(config.odometry, sim.model, sensor_rng(seed, "odometry"), sim.data)
+        suite.sensors["odometry"] = odometry
+        sim.add_sensor("odometry", odometry, config.odometry.rate_hz, config.odometry.latency_s)
     if config.gnss.enabled:
         gnss = Gnss(
             config.gnss,
