@@ -115,3 +115,50 @@ def test_near_a_goal_by_a_wall_blurred_into_the_margin_the_robot_drives_straight
     assert far.kind == APPROACH
     # Without the final drive, it is approached to where the robot stands, plan after plan.
     assert choose_goal(cloud_map(smear), (2.8, 0.0), goal, 0.5, 4.0).kind == APPROACH
+
+
+def _ground_without(center: tuple[float, float], radius: float) -> np.ndarray:
+    points = ground()
+    return points[np.hypot(points[:, 0] - center[0], points[:, 1] - center[1]) > radius]
+
+
+def test_unseen_ground_behind_a_wall_is_looked_at_from_another_side_before_a_verdict():
+    """A goal 0.9 m behind a wall's face, its ground hidden, seen from 3.4 m straight in
+    front: no verdict from one side (a free goal behind a wall looks the same as the inside of
+    a box) but a viewpoint at least 80 deg round the goal on seen ground; once looked at from
+    a second side 90 deg apart and still no ground, inside."""
+    goal, robot = (4.0, 0.0), (0.6, 0.0)
+    cloud = build_cloud_map(_ground_without(goal, 1.2), wall(3.1, -1.0, 1.0), RrtConfig())
+    views = dict(views_apart=math.radians(60.0))
+    first = choose_goal(cloud, robot, goal, 0.5, 4.0, viewed_from=np.empty((0, 2)), **views)
+    assert first.kind == APPROACH
+    x, y = first.point
+    bearing = math.degrees(abs(math.atan2(y - goal[1], x - goal[0])))
+    assert bearing <= 180.0 - 80.0 + 1e-6  # at least 80 deg round from the robot's 180
+    assert math.hypot(x - goal[0], y - goal[1]) <= 3.5 + 1e-9
+    assert cloud.clearance(np.array([first.point]))[0] > RrtConfig().robot_radius
+    # From the side (90 deg round), the earlier look in front remembered: inside.
+    side = (4.0, 3.0)
+    second = choose_goal(cloud, side, goal, 0.5, 4.0, viewed_from=np.array([robot]), **views)
+    assert second.kind == INSIDE
+    # The same look without the earlier one: another viewpoint, not a verdict; and without
+    # the rule (views_apart 0), inside at once, as before.
+    assert choose_goal(cloud, side, goal, 0.5, 4.0, **views).kind == APPROACH
+    assert choose_goal(cloud, robot, goal, 0.5, 4.0).kind == INSIDE
+
+
+def test_a_goal_by_a_crates_face_approached_across_its_corner_is_come_at_another_way():
+    """The goal 0.3 m north of a crate's face, the robot 1.06 m north-west of it, in the
+    margin all the way: no clear point within the precision or on the way, the straight
+    drive's footprint would sweep the crate's corner, and the crate fills a third of the cells
+    near the goal: no verdict, but a clear seen point farther out to come at the goal from
+    (tuning course 1008, continuous, had been skipped as inside)."""
+    crate = np.vstack([wall(x, -1.2, -0.3) for x in np.arange(-1.0, 0.81, 0.1)])
+    cloud = cloud_map(crate)
+    goal, robot = (0.0, 0.0), (-0.75, 0.75)
+    choice = choose_goal(cloud, robot, goal, 0.5, 4.0, final_distance_m=2.0)
+    assert choice.kind == APPROACH
+    x, y = choice.point
+    assert y > 0.0  # on the goal's open side
+    assert cloud.clearance(np.array([choice.point]))[0] > RrtConfig().robot_radius
+    assert math.hypot(x - goal[0], y - goal[1]) <= 3.0 + 1e-9

@@ -18,8 +18,9 @@ mission's precision (reaching it reaches the waypoint); failing that, from withi
 (not the planner's margin) sweeps no obstacle point on the way (`FINAL`: a goal 0.6-1 m from a
 wall, whose base the classifier blurs into the margin); and only when none of these exists
 from near, and obstacle points fill the cells around the goal (a rock, a box) or no ground was
-seen within the precision of it (the inside of a box, behind its front face), the verdict
-`inside` (the navigator skips the waypoint as inside an obstacle).
+seen within the precision of it from two bearings `views_apart` apart (the inside of a box,
+behind its front face: from one side, the ground behind a wall that hides the goal is just as
+unseen), the verdict `inside` (the navigator skips the waypoint as inside an obstacle).
 
 Pure: numpy and a CloudMap (husky_sim.planning.cloud_map). Frames: world, metres.
 """
@@ -67,6 +68,8 @@ def choose_goal(
     final_distance_m: float = 0.0,
     footprint: tuple[float, float, float, float] = HUSKY_FOOTPRINT,
     final_margin_m: float = 0.1,
+    viewed_from: np.ndarray | None = None,
+    views_apart: float = 0.0,
 ) -> GoalChoice:
     """What to plan to toward `goal` from `robot` on `cloud_map` (see the module docstring).
 
@@ -77,7 +80,10 @@ def choose_goal(
     within precision_m of it; search_m: how far from the goal an approach point may lie;
     final_distance_m: from at most this far (0: never), the straight drive to within the
     precision (FINAL) when the robot's footprint (back, front, right, left: m, x forward),
-    grown by final_margin_m, sweeps no obstacle point (`straight_clear`).
+    grown by final_margin_m, sweeps no obstacle point (`straight_clear`). viewed_from (K, 2):
+    where the robot looked at this goal before (m); unseen ground is a verdict only once one of
+    them within check_distance_m lies at a bearing from the goal at least views_apart (rad)
+    from the robot's (0: at once).
     """
     goal_point = np.asarray(goal, dtype=float)
     margin = cloud_map.obstacle_radius + _CLEAR_BY_M
@@ -94,11 +100,18 @@ def choose_goal(
         cloud_map, robot, goal, precision_m, footprint, final_margin_m
     ):
         return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance)
+    unseen = distance <= check_distance_m and not _ground_seen(cloud_map, goal_point, precision_m)
     if distance <= check_distance_m and (
         (clearance <= inside_m and _obstacle_share(cloud_map, goal_point, inside_m) >= 0.5)
-        or not _ground_seen(cloud_map, goal_point, precision_m)
+        or (unseen and _views_apart(goal, robot, viewed_from, check_distance_m) >= views_apart)
     ):
         return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
+    if unseen and views_apart > 0.0:  # look again from another side
+        viewpoint = _viewpoint(
+            cloud_map, goal, robot, viewed_from, check_distance_m, views_apart, margin
+        )
+        if viewpoint is not None:
+            return GoalChoice(APPROACH, viewpoint, clearance)
     # From afar, or near a goal an obstacle point is no nearer than the robot's half length to
     # (beside a wall, in a tree stand, seen through gaps): drive toward it and look again.
     reach = min(search_m, max(distance - 0.5 * check_distance_m, precision_m))
@@ -111,6 +124,14 @@ def choose_goal(
             # At the goal but for the last decimetres, and no evidence it is inside anything
             # (a stray obstacle return or two in tall grass): drive them straight.
             return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance)
+        if clear.size == 0 and reach < search_m:
+            # Nothing clear within the reach (near the goal: its precision) nor on the way: a
+            # seen clear point farther out, to come at the goal from another side (a goal
+            # 0.35 m from a crate's face, approached across its corner: tuning course 1008,
+            # continuous, had been skipped as inside).
+            farther = _nearest_clear(cloud_map, goal_point, search_m, margin, robot, supported=True)
+            if farther is not None:
+                return GoalChoice(APPROACH, farther, clearance)
         if clear.size == 0:
             return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
         approach = (float(line[clear[0], 0]), float(line[clear[0], 1]))
@@ -160,6 +181,65 @@ def _obstacle_share(cloud_map: CloudMap, goal: np.ndarray, within: float) -> flo
         cells.append({tuple(cell) for cell in np.floor(near / cloud_map.resolution).astype(int)})
     obstacle, seen = cells[0], cells[0] | cells[1]
     return len(obstacle) / len(seen) if seen else 0.0
+
+
+def _viewpoint(
+    cloud_map: CloudMap,
+    goal: tuple[float, float],
+    robot: tuple[float, float],
+    viewed_from: np.ndarray | None,
+    within: float,
+    views_apart: float,
+    margin: float,
+) -> tuple[float, float] | None:
+    """Where to look at the goal from next: a clear point on seen ground within `within` m of
+    the goal whose bearing from it lies more than `views_apart` (rad, and 20 deg to spare for
+    stopping short of it) from the robot's or an earlier view's (`viewed_from`), the nearest to
+    the robot (None: there is none)."""
+    goal_point = np.asarray(goal, dtype=float)
+    robot_point = np.asarray(robot, dtype=float)
+    views = [robot_point[None]]
+    if viewed_from is not None and len(viewed_from):
+        earlier = np.asarray(viewed_from, dtype=float).reshape(-1, 2)
+        views.append(earlier[np.hypot(*(earlier - goal_point).T) <= within])
+    offsets = np.vstack(views) - goal_point
+    seen_at = np.arctan2(offsets[:, 1], offsets[:, 0])
+    distance = float(np.hypot(*(robot_point - goal_point)))
+    bearings = np.arange(-180.0, 180.0, 10.0) * (math.pi / 180.0)
+    radii = np.unique(np.clip([distance, 0.6 * within], 1.0, within - 0.5))
+    bearing, radius = (grid.ravel() for grid in np.meshgrid(bearings, radii))
+    apart = np.abs(np.angle(np.exp(1j * (bearing[:, None] - seen_at[None, :])))).max(axis=1)
+    keep = apart >= views_apart + math.radians(20.0)
+    candidates = goal_point + (radius * np.column_stack([np.cos(bearing), np.sin(bearing)]).T).T
+    candidates = candidates[keep]
+    if len(candidates) == 0:
+        return None
+    clear = cloud_map.clearance(candidates) > margin
+    clear &= cloud_map.valid(candidates, cloud_map.start_rule(robot_point))
+    if not clear.any():
+        return None
+    candidates = candidates[clear]
+    best = int(np.argmin(np.hypot(*(candidates - robot_point).T)))
+    return float(candidates[best, 0]), float(candidates[best, 1])
+
+
+def _views_apart(
+    goal: tuple[float, float],
+    robot: tuple[float, float],
+    viewed_from: np.ndarray | None,
+    within: float,
+) -> float:
+    """The widest angle (rad) at the goal between the robot and an earlier view of it from at
+    most `within` m (0 without one)."""
+    if viewed_from is None or len(viewed_from) == 0:
+        return 0.0
+    views = np.asarray(viewed_from, dtype=float).reshape(-1, 2) - np.asarray(goal, dtype=float)
+    views = views[np.hypot(views[:, 0], views[:, 1]) <= within]
+    if len(views) == 0:
+        return 0.0
+    here = math.atan2(robot[1] - goal[1], robot[0] - goal[0])
+    bearings = np.arctan2(views[:, 1], views[:, 0])
+    return float(np.max(np.abs(np.angle(np.exp(1j * (bearings - here))))))
 
 
 def _ground_seen(cloud_map: CloudMap, goal: np.ndarray, within: float) -> bool:

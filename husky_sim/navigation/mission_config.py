@@ -72,6 +72,12 @@ class NavigatorConfig:
     # from at most this far (m); from farther the robot drives to the clear point nearest it and
     # looks again (husky_sim.navigation.goal_check).
     goal_check_distance_m: float = constrained(4.0, positive=True)
+    # A goal whose ground was never seen is judged inside an obstacle (the inside of a box,
+    # behind the face the LiDAR sees) only once it was looked at, from within
+    # goal_check_distance_m, from two bearings at least this far apart: from one side, the
+    # ground behind a wall that hides a waypoint is just as unseen (tuning courses 1008 and
+    # 1015, continuous: false "inside" skips of free goals 0.9 m behind a wall).
+    goal_views_apart: float = constrained(math.radians(60.0), unit="deg", min=0.0, max=180.0)
     # ... and from at most this far (m; 0: never) a goal in the margin with no clear point near
     # it is driven to straight when the robot's footprint, grown by final_margin_m, sweeps no
     # obstacle point on the way (goal_check.straight_clear): a goal 0.6-1 m from a wall whose

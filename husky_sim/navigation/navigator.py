@@ -118,6 +118,7 @@ class _Progress:
     side: int = 0  # continuous mode: the side (+1 left, -1 right) its detour takes, 0 none yet
     narrow: bool = False  # planned with the narrowed margin (config.narrow_robot_radius_m)
     looked_from: list[tuple[float, float]] = field(default_factory=list)  # its counted plans
+    viewed_from: list[tuple[float, float]] = field(default_factory=list)  # all its plans
 
 
 class NavigatorPolicy(WaypointPolicy):
@@ -511,7 +512,11 @@ class NavigatorPolicy(WaypointPolicy):
             final_distance_m=config.final_approach_m,
             footprint=self.context.geometry.footprint,
             final_margin_m=config.final_margin_m,
+            viewed_from=np.array(self._progress.viewed_from, dtype=float).reshape(-1, 2),
+            views_apart=config.goal_views_apart,
         )
+        if not attempt:
+            self._progress.viewed_from.append(start)
         target = choice.point if choice.kind in (APPROACH, SUBSTITUTE) else goal
         result = plan_rrt_on_map(start, target, cloud_map, rng, config.rrt)
         escape = self._progress.attempts >= config.escape_after
