@@ -2,7 +2,7 @@
 
 A `SyntheticWorld` is flat ground (z = 0) plus obstacle points; its sweeps are what an OS1 at
 0.7 m would return: rings of ground points from where its lowest beam (22.5 deg down) meets
-the ground, obstacle points above that beam, nothing behind what stands lower than the sensor
+the ground, obstacle points between that beam and its highest (22.5 deg up), nothing behind what stands lower than the sensor
 (a shadow per 1 deg of azimuth). The robot is a unicycle integrating the commanded Twist every
 0.1 s; the estimate is its true pose unless a test takes the GNSS away.
 """
@@ -81,7 +81,8 @@ class SyntheticWorld:
         traversable = np.arange(len(points)) < len(ground)
         offset = points - sensor
         distance = np.hypot(offset[:, 0], offset[:, 1])
-        seen = (distance <= self.reach) & (offset[:, 2] >= -distance * LOWEST_BEAM - 1e-9)
+        # Within the OS1's +-22.5 deg: nothing below its lowest beam or above its highest.
+        seen = (distance <= self.reach) & (np.abs(offset[:, 2]) <= distance * LOWEST_BEAM + 1e-9)
         # Shadows: nothing farther than the nearest return lower than the sensor, per bin.
         bins = ((np.arctan2(offset[:, 1], offset[:, 0]) + math.pi) // SHADOW_BIN).astype(int)
         nearest = np.full(int(2 * math.pi / SHADOW_BIN) + 2, np.inf)
@@ -233,8 +234,10 @@ def test_a_free_goal_is_reached_and_the_mission_ends():
     planned = run.times.index(record.t)
     assert all(twist == Twist(0.0, 0.0) for twist in run.twists[planned : planned + 10])
     assert run.twists[planned + 10].v > 0
-    # lidar_on_demand: sweeps only when a plan waits for one, not 10 per second.
-    assert len(run.sweeps) <= 2 * outcome["plans"] + 1
+    # lidar_on_demand: sweeps only when a plan or a guard's check waits for one (every
+    # guard_period_s, 2 s, while following), not 10 per second.
+    assert 0 < outcome["path_checks"] and outcome["paths_blocked"] == 0
+    assert len(run.sweeps) <= 2 * (outcome["plans"] + outcome["path_checks"]) + 1
 
 
 def test_a_goal_behind_a_wall_is_approached_by_the_nearest_node_and_planned_again():
@@ -346,7 +349,9 @@ def test_an_obstacle_lost_in_the_blind_zone_still_blocks(memory_s):
     assert sweep.points["traversable"].all()  # the rock is not in the sweep planned on
     assert 1.0 < 2.9 - second.start[0] < 1.3 and run.done
     if memory_s > 0:
-        assert len(second.obstacles) == len(rock)  # recalled
+        # recalled (from each sweep that saw it: the guard's too)
+        recalled = np.unique(np.round(second.obstacles, 3), axis=0)
+        assert len(recalled) == len(rock)
         assert min_distance(run.track(), rock) > 0.8
     else:
         assert len(second.obstacles) == 0
@@ -469,3 +474,46 @@ def test_a_waypoint_outside_the_world_is_an_input_error():
 
     with pytest.raises(InputError, match=r"mission.route: waypoint 1 at \(25.00, 0.00\) m"):
         WaypointPolicy().reset(context([(5.0, 0.0), (25.0, 0.0)]))
+
+
+class NearSightedClassifier(LabelClassifier):
+    """Takes obstacle points farther than `sight` m for ground: a CNN that misses a low rock
+    on rough ground from afar and sees it up close."""
+
+    def __init__(self, sight: float) -> None:
+        self.sight = sight
+        self.reaches: list[float] = []  # per call: the farthest point classified (m, xy)
+
+    def classify(self, cloud: PointCloud) -> SimpleNamespace:
+        self.reaches.append(float(np.hypot(cloud.points["x"], cloud.points["y"]).max()))
+        labels = super().classify(cloud)
+        far = np.asarray(cloud.points["range"]) > self.sight
+        labels.traversable_mask = labels.traversable_mask | far
+        return labels
+
+
+@pytest.mark.parametrize("guard_period_s", [2.0, 0.0])
+def test_stop_and_plan_guards_its_path_with_fresh_sweeps(guard_period_s: float) -> None:
+    """A 0.2 m block on the way, taken for ground from farther than 3 m: planned from 5 m,
+    the path runs through it. The guard's check every 2 s finds the path blocked once the
+    block is near, and the robot stops and plans round it; driven blind (guard 0, the
+    thesis' stop and plan), the robot runs into it."""
+    low_block = block((5.0, -0.4, 0.0), (5.6, 0.4, 0.2))
+    settings = {"mode": "stop_and_plan", "guard_period_s": guard_period_s}
+    policy = NavigatorPolicy(NearSightedClassifier(3.0))
+    policy.reset(context([(10.0, 0.0)], navigator=settings))
+    run = drive(policy, SyntheticWorld(low_block), Pose2D(0.0, 0.0, 0.0), 90.0)
+    outcome = policy.outcome()
+    if guard_period_s:
+        assert run.done and outcome["waypoints_reached"] == 1
+        # A check classifies only the sweep within block_horizon_m + robot_radius +
+        # guard_context_m (3 + 1 + 3 m) of the robot; a plan, all of it (12 m here).
+        reaches = policy.classifier.reaches
+        assert len(reaches) == outcome["plans"] + outcome["path_checks"]
+        assert sum(reach <= 7.0 + 1e-6 for reach in reaches) == outcome["path_checks"]
+        assert outcome["paths_blocked"] >= 1 and outcome["path_checks"] > outcome["paths_blocked"]
+        assert min_distance(run.track(), low_block) > 0.5  # round it, clear of the Husky's side
+        assert any("path ahead blocked" in event.text for event in run.of("note"))
+    else:
+        assert outcome["path_checks"] == 0
+        assert min_distance(run.track(), low_block) < 0.3  # through it: the Husky is 0.67 m wide

@@ -75,8 +75,10 @@ class NavigatorConfig:
     # A goal whose ground was never seen is judged inside an obstacle (the inside of a box,
     # behind the face the LiDAR sees) only once it was looked at, from within
     # goal_check_distance_m, from two bearings at least this far apart: from one side, the
-    # ground behind a wall that hides a waypoint is just as unseen (tuning courses 1008 and
-    # 1015, continuous: false "inside" skips of free goals 0.9 m behind a wall).
+    # ground behind a wall that hides a waypoint is just as unseen (tuning course 1015,
+    # continuous: a free goal 0.9 m behind a wall skipped as inside). Behind a long wall both
+    # looks may fall in its shadow (reported course 0, stop and plan without the guard); 90
+    # deg sent the robot round a 2 m box for 200 s before its verdict (60 deg: 29 s).
     goal_views_apart: float = constrained(math.radians(60.0), unit="deg", min=0.0, max=180.0)
     # ... and from at most this far (m; 0: never) a goal in the margin with no clear point near
     # it is driven to straight when the robot's footprint, grown by final_margin_m, sweeps no
@@ -101,6 +103,15 @@ class NavigatorConfig:
     escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode
+    # Stop and plan: while a path is followed, every guard_period_s the path ahead is checked
+    # on a fresh sweep, as continuous mode checks it (block_horizon_m, block_tolerance_m), and
+    # the robot stops and plans again when it is blocked: a collision monitor. One look from
+    # 4 m took a 0.16 m rock on rough ground for ground (tuning course 1011). 0: the paths are
+    # driven blind to their ends, as in the thesis.
+    guard_period_s: float = constrained(2.0, nonnegative=True)
+    # ... each check classifies only the sweep's points within block_horizon_m +
+    # rrt.robot_radius + this (m) of the robot: the CNN's context around what is checked.
+    guard_context_m: float = constrained(3.0, nonnegative=True)
     # Continuous mode: a path being followed is blocked when an obstacle point comes this much
     # nearer to it than rrt.robot_radius (the plan kept them farther): tolerance for the few
     # centimetres a surface's points move from sweep to sweep.

@@ -153,12 +153,13 @@ class NavigatorPolicy(WaypointPolicy):
         self._local_final = False  # the local path is the straight final drive (goal_check)
         self._local_from = (0.0, 0.0)  # where the local path was planned
         self._escaping = False  # ... from inside an obstacle's margin
-        self.checks = 0  # continuous mode: clear-path checks of a kept path
+        self.checks = 0  # clear-path checks of a kept path (revisions, stop-and-plan guards)
         self.blocked = 0  # ... and the ones that found it blocked
         self.side_plans = 0  # ... extra plans for a path on the side being taken
         self.narrowed: list[dict] = []  # visits planned again with the narrowed margin
         self.side_switches = 0  # ... paths adopted on the other side of a detour
         self._next_replan = 0.0
+        self._next_guard = math.inf  # stop and plan: when the path ahead is next checked
         lidar = scenario.sensors.lidar
         self._sweep_age_s = 1.0 / lidar.rate_hz + lidar.latency_s + 1e-6  # a fresh sweep's
         self._needs_sweep = False
@@ -185,8 +186,10 @@ class NavigatorPolicy(WaypointPolicy):
             return True
         if self.cloud is None or self._needs_sweep:
             return True
-        # The sweep stamped at the revision time reaches the tick of that time.
-        return self.config.mode == "continuous" and t + 1e-9 >= self._next_replan
+        # The sweep stamped at the revision (guard) time reaches the tick of that time.
+        if self.config.mode == "continuous":
+            return t + 1e-9 >= self._next_replan
+        return self.local is not None and t + 1e-9 >= self._next_guard
 
     def _fresh(self, now: float) -> bool:
         """Whether the latest sweep is at most one sweep (plus latency) old; else ask for one."""
@@ -229,6 +232,8 @@ class NavigatorPolicy(WaypointPolicy):
         elif self.config.mode == "continuous" and now + 1e-9 >= self._next_replan:
             if self._fresh(now):  # else keep following until the sweep arrives
                 self._revise(pose)
+        elif now + 1e-9 >= self._next_guard and self._fresh(now):
+            self._guard(pose)
         if self.local is None or self.state == State.PAUSE:
             return Twist(0.0, 0.0)
         _, heading_error = tracking_errors(pose, self.local.target)
@@ -265,6 +270,18 @@ class NavigatorPolicy(WaypointPolicy):
             moved = math.hypot(pose.x - self._local_from[0], pose.y - self._local_from[1])
             if moved >= REVISE_AFTER_M:
                 self._plan(pose, periodic=True, only_if_closer=True)
+
+    def _guard(self, pose: Pose2D) -> None:
+        """Stop and plan, every guard_period_s while a path is followed: a path blocked on the
+        latest cloud (`_ahead_clear`) is given up and planned again from here (the robot
+        stops for planning_time_s, as after every plan); a clear one is followed on."""
+        self._next_guard = self._now + self.config.guard_period_s
+        if self._ahead_clear(pose):
+            return
+        self.blocked += 1
+        self._emit("note", f"navigator: path ahead blocked at t={self._now:.1f} s")
+        self.local = None
+        self._plan(pose, periodic=True)
 
     def _visit(self, pose: Pose2D) -> _Progress:
         """The current waypoint's visit (a fresh one for a new waypoint), its stall clock
@@ -326,7 +343,10 @@ class NavigatorPolicy(WaypointPolicy):
         straight final drive (goal_check FINAL) is clear while the robot's footprint sweeps no
         obstacle point to the goal (goal_check.straight_clear)."""
         self.checks += 1
-        cloud_map = self.perception.perceive(self.cloud, pose, self._radius()).cloud_map
+        within = None
+        if self.config.mode == "stop_and_plan":  # a guard classifies only what it checks
+            within = self.config.block_horizon_m + self._radius() + self.config.guard_context_m
+        cloud_map = self.perception.perceive(self.cloud, pose, self._radius(), within).cloud_map
         local = self.local
         if self._local_final:  # the straight final drive: judged by the robot's footprint
             return straight_clear(
@@ -416,6 +436,8 @@ class NavigatorPolicy(WaypointPolicy):
         self._escaping = record.start_clearance < self._radius()
         if self.config.mode == "stop_and_plan":
             self._resume_at = self._now + self.config.planning_time_s
+            guard = self.config.guard_period_s
+            self._next_guard = self._resume_at + guard if guard > 0 else math.inf
             self._set_state(State.PAUSE, f"planned to waypoint {index + 1} ({record.case})")
         else:
             self._set_state(State.FOLLOW, f"waypoint {index + 1} ({record.case})")

@@ -35,6 +35,7 @@ class Perception:
     traversable: np.ndarray  # (N, 3) world frame, blind-zone rings included
     obstacles: np.ndarray  # (M, 3) world frame, recalled points included
     cloud_map: CloudMap
+    within_m: float | None = None  # classified only within this distance of the robot (m)
 
 
 class SweepPerception:
@@ -51,10 +52,17 @@ class SweepPerception:
         self._memory = BlindMemory(config.blind_memory_s, config.blind_zone)
         self._latest: Perception | None = None
 
-    def perceive(self, cloud, pose: Pose2D, robot_radius: float | None = None) -> Perception:
+    def perceive(
+        self,
+        cloud,
+        pose: Pose2D,
+        robot_radius: float | None = None,
+        within_m: float | None = None,
+    ) -> Perception:
         """The sweep `cloud` seen from the estimated `pose` (cached for the same pair);
         `robot_radius`: the cloud map's obstacle margin (m) in place of rrt.robot_radius (the
-        navigator's narrowed margin)."""
+        navigator's narrowed margin); `within_m`: classify only the points within this
+        distance (m) of the robot (None: the whole sweep, cropped at crop_radius_m after)."""
         latest = self._latest
         radius = self.config.rrt.robot_radius if robot_radius is None else robot_radius
         if (
@@ -62,12 +70,22 @@ class SweepPerception:
             and latest.stamp == cloud.stamp
             and latest.pose == pose
             and latest.cloud_map.robot_radius == radius
+            and latest.within_m == within_m
         ):
             return latest
         config = self.config
-        classification = self.classifier.classify(cloud)
         world = self.to_world(cloud, pose)
-        near = np.hypot(world[:, 0] - pose.x, world[:, 1] - pose.y) <= config.crop_radius_m
+        distance = np.hypot(world[:, 0] - pose.x, world[:, 1] - pose.y)
+        if within_m is None:  # the whole sweep classified, as it was trained
+            classification = self.classifier.classify(cloud)
+            near = distance <= config.crop_radius_m
+        else:  # only the points within `within_m` classified (a guard's check: far cheaper)
+            near = distance <= min(within_m, config.crop_radius_m)
+            world = world[near]
+            classification = self.classifier.classify(
+                dataclasses.replace(cloud, points=cloud.points[near])
+            )
+            near = np.ones(len(world), dtype=bool)
         usable = near & classification.valid
         traversable = world[usable & classification.traversable_mask]
         seen = world[usable & ~classification.traversable_mask]
@@ -91,6 +109,7 @@ class SweepPerception:
             traversable,
             obstacles,
             cloud_map,
+            within_m,
         )
         return self._latest
 
