@@ -2,9 +2,10 @@
 
 A `SyntheticWorld` is flat ground (z = 0) plus obstacle points; its sweeps are what an OS1 at
 0.7 m would return: rings of ground points from where its lowest beam (22.5 deg down) meets
-the ground, obstacle points between that beam and its highest (22.5 deg up), nothing behind what stands lower than the sensor
-(a shadow per 1 deg of azimuth). The robot is a unicycle integrating the commanded Twist every
-0.1 s; the estimate is its true pose unless a test takes the GNSS away.
+the ground, obstacle points between that beam and its highest (22.5 deg up), nothing behind
+what stands lower than the sensor (a shadow per 1 deg of azimuth). The robot is a unicycle
+integrating the commanded Twist every 0.1 s; the estimate is its true pose unless a test takes
+the GNSS away.
 """
 
 from __future__ import annotations
