@@ -214,7 +214,7 @@ def test_the_recording_does_not_change_a_navigated_run(tmp_path):
 
 @pytest.mark.slow
 def test_an_observer_that_casts_every_sweep_changes_nothing_either(tmp_path):
-    """The strong form: an observer wanting all 400 sweeps (the navigator reads a handful);
+    """The strong form: an observer wanting all 400 sweeps (the navigator reads a few);
     were its sweeps given to the navigator, its plans would start a tick earlier."""
     scenario = {
         "name": "walled",
@@ -232,7 +232,8 @@ def test_an_observer_that_casts_every_sweep_changes_nothing_either(tmp_path):
     plain = husky_sim.run(scenario, out=tmp_path / "plain")
     hungry = Recorder(wants_lidar=True)
     watched = husky_sim.run(scenario, out=tmp_path / "watched", record=True, observers=[hungry])
-    assert hungry.seen["lidar"] == 400 and plain.metrics.lidar_sweeps < 20
+    # The navigator's few: one per plan and per guard check (every 2 s while following).
+    assert hungry.seen["lidar"] == 400 and plain.metrics.lidar_sweeps < 40
     assert watched.metrics.lidar_sweeps == plain.metrics.lidar_sweeps
     trajectory = (tmp_path / "plain" / "trajectory.csv").read_bytes()
     assert (tmp_path / "watched" / "trajectory.csv").read_bytes() == trajectory

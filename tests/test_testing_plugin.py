@@ -104,11 +104,12 @@ def test_the_readme_example_passes_and_a_failing_run_says_why(pytester, plugin_o
         [
             "E*AssertionError: reached 1 of 2 waypoints (all 2 wanted): all reachable waypoints "
             "reached: 1 of 2 waypoints reached, 1 skipped, 0 false skips "
-            "[[]waypoint 1: inside obstacle (goal inside an obstacle)[]]",
+            "[[]waypoint 1: inside obstacle (*)[]]",
             "E*run:       obstacle_navigation (seed 0)",
             "E*waypoints: 1 of 2 reached",
-            "E*skipped:   waypoint 1 at t = * s: goal inside an obstacle "
-            "(ground truth: inside obstacle)",
+            # The navigator's words: "goal inside an obstacle" or, once it looked from two
+            # sides and came no nearer, "no progress after 5 plans".
+            "E*skipped:   waypoint 1 at t = * s: * (ground truth: inside obstacle)",
             "E*outputs:   */runs/pytest/test_car.py/test_every_waypoint_is_reached/obstacle_*-0",
             "E*replay:    rerun */obstacle_navigation-0/run.rrd",
         ]
