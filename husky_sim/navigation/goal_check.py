@@ -198,17 +198,17 @@ def _viewpoint(
     the robot (None: there is none)."""
     goal_point = np.asarray(goal, dtype=float)
     robot_point = np.asarray(robot, dtype=float)
-    views = [robot_point[None]]
-    if viewed_from is not None and len(viewed_from):
-        earlier = np.asarray(viewed_from, dtype=float).reshape(-1, 2)
-        views.append(earlier[np.hypot(*(earlier - goal_point).T) <= within])
-    offsets = np.vstack(views) - goal_point
-    seen_at = np.arctan2(offsets[:, 1], offsets[:, 0])
+    seen_at = np.concatenate(
+        [
+            _bearings(robot_point[None], goal_point, math.inf),
+            _bearings(viewed_from, goal_point, within),
+        ]
+    )
     distance = float(np.hypot(*(robot_point - goal_point)))
     bearings = np.arange(-180.0, 180.0, 10.0) * (math.pi / 180.0)
     radii = np.unique(np.clip([distance, 0.6 * within], 1.0, within - 0.5))
     bearing, radius = (grid.ravel() for grid in np.meshgrid(bearings, radii))
-    apart = np.abs(np.angle(np.exp(1j * (bearing[:, None] - seen_at[None, :])))).max(axis=1)
+    apart = _apart(bearing[:, None], seen_at[None, :]).max(axis=1)
     keep = apart >= views_apart + math.radians(20.0)
     candidates = goal_point + (radius * np.column_stack([np.cos(bearing), np.sin(bearing)]).T).T
     candidates = candidates[keep]
@@ -231,15 +231,26 @@ def _views_apart(
 ) -> float:
     """The widest angle (rad) at the goal between the robot and an earlier view of it from at
     most `within` m (0 without one)."""
-    if viewed_from is None or len(viewed_from) == 0:
-        return 0.0
-    views = np.asarray(viewed_from, dtype=float).reshape(-1, 2) - np.asarray(goal, dtype=float)
-    views = views[np.hypot(views[:, 0], views[:, 1]) <= within]
-    if len(views) == 0:
+    goal_point = np.asarray(goal, dtype=float)
+    bearings = _bearings(viewed_from, goal_point, within)
+    if len(bearings) == 0:
         return 0.0
     here = math.atan2(robot[1] - goal[1], robot[0] - goal[0])
-    bearings = np.arctan2(views[:, 1], views[:, 0])
-    return float(np.max(np.abs(np.angle(np.exp(1j * (bearings - here))))))
+    return float(np.max(_apart(bearings, here)))
+
+
+def _bearings(points: np.ndarray | None, goal: np.ndarray, within: float) -> np.ndarray:
+    """The bearings (rad) from the goal of the points (K, 2; None: none) within `within` m."""
+    if points is None or len(points) == 0:
+        return np.empty(0)
+    offsets = np.asarray(points, dtype=float).reshape(-1, 2) - goal
+    offsets = offsets[np.hypot(offsets[:, 0], offsets[:, 1]) <= within]
+    return np.arctan2(offsets[:, 1], offsets[:, 0])
+
+
+def _apart(first: np.ndarray, second: np.ndarray | float) -> np.ndarray:
+    """|first - second| wrapped to [0, pi] (rad), element-wise."""
+    return np.abs(np.angle(np.exp(1j * (first - second))))
 
 
 def _ground_seen(cloud_map: CloudMap, goal: np.ndarray, within: float) -> bool:

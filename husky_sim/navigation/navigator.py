@@ -263,9 +263,7 @@ class NavigatorPolicy(WaypointPolicy):
         elif self._stuck():
             return
         elif not self._ahead_clear(pose):
-            self.blocked += 1
-            self._emit("note", f"navigator: path ahead blocked at t={self._now:.1f} s")
-            self._plan(pose, periodic=True)
+            self._plan_blocked(pose)
         elif self._local_case == "not_reached":
             moved = math.hypot(pose.x - self._local_from[0], pose.y - self._local_from[1])
             if moved >= REVISE_AFTER_M:
@@ -276,11 +274,15 @@ class NavigatorPolicy(WaypointPolicy):
         latest cloud (`_ahead_clear`) is given up and planned again from here (the robot
         stops for planning_time_s, as after every plan); a clear one is followed on."""
         self._next_guard = self._now + self.config.guard_period_s
-        if self._ahead_clear(pose):
-            return
+        if not self._ahead_clear(pose):
+            self.local = None
+            self._plan_blocked(pose)
+
+    def _plan_blocked(self, pose: Pose2D) -> None:
+        """The path ahead is blocked (`_ahead_clear`): count it, say so, plan again at once
+        (not counted toward max_attempts)."""
         self.blocked += 1
         self._emit("note", f"navigator: path ahead blocked at t={self._now:.1f} s")
-        self.local = None
         self._plan(pose, periodic=True)
 
     def _visit(self, pose: Pose2D) -> _Progress:
