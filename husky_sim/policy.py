@@ -61,12 +61,14 @@ class Estimate:
     """What the robot believes of its pose: the body centre (x, y m; husky_sim.navigation.
     estimator: GNSS fixes moved from the antenna, rolled on by the wheel odometry) and the
     heading estimate (yaw rad). fix_time: stamp (s) of the latest fix; -inf before the
-    first."""
+    first. position_std: how far off the position may be (m, RMS radius: the fix's stated
+    accuracy, or the position filter's own once it runs; 0 when unknown)."""
 
     x: float = math.nan
     y: float = math.nan
     yaw: float = 0.0
     fix_time: float = -math.inf
+    position_std: float = 0.0
 
     def valid(self, now: float, timeout_s: float) -> bool:
         """A position is known and its fix is at most timeout_s old."""

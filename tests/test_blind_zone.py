@@ -164,3 +164,26 @@ def test_blind_memory_keeps_what_was_seen_near_and_defers_to_what_the_sweep_sees
     assert len(memory.recall(12.0, moved, near, seen, defer_m=0.5)) == 0
     np.testing.assert_array_equal(memory.recall(12.0, moved, near, seen, defer_m=0.2), rock)
     np.testing.assert_array_equal(memory.recall(12.0, moved, near, seen), rock)  # defer off
+
+
+def test_blind_memory_keeps_one_point_per_cell_of_a_trunks_face():
+    """A trunk's face 1 m east of the robot, 2,000 returns stacked over 40 xy squares of
+    2.5 cm: the memory keeps the first return of each square, so a recall gives 40 points,
+    one in each square the returns fill."""
+    config = BlindZoneConfig(max_radius=3.5)
+    rng = np.random.default_rng(3)
+    squares = np.column_stack([np.full(40, 200), np.arange(-100, -60)])  # x 5 m, y -2.5..-1.5
+    order = rng.permutation(2000)
+    xy = (np.repeat(squares, 50, axis=0)[order] + rng.uniform(0.05, 0.95, (2000, 2))) * 0.025
+    trunk = np.column_stack([xy, rng.uniform(0.0, 1.5, 2000)])
+    dense, thinned = BlindMemory(30.0, config), BlindMemory(30.0, config, cell=0.025)
+    for memory in (dense, thinned):
+        memory.remember(10.0, trunk)
+    blind = ring_scan(first_ring=1.7)
+    assert len(dense.recall(12.0, ROBOT, blind)) == 2000
+    kept = thinned.recall(12.0, ROBOT, blind)
+    first = {}
+    for index, square in enumerate(map(tuple, np.floor(trunk[:, :2] / 0.025).astype(int))):
+        first.setdefault(square, index)
+    np.testing.assert_array_equal(kept, trunk[sorted(first.values())])
+    assert len(kept) == 40

@@ -217,3 +217,28 @@ def test_in_an_outage_the_odometry_carries_the_position_and_the_fix_ages() -> No
             estimator.on_measurement("gnss", _fix(t, math.nan, math.nan, status=0))
     assert (estimator.estimate.x, estimator.estimate.y) == pytest.approx((6.0, 5.0), abs=1e-9)
     assert estimator.estimate.fix_time == 0.0 and not estimator.estimate.valid(2.0, 1.0)
+
+
+def test_the_position_states_the_slow_part_of_the_fixs_error() -> None:
+    """The filter smooths a fix's white error but not its slow part (70 % of the variance of
+    the simulated receiver's): under RTK float (0.3 m stated) the fused position states at
+    least the root of that share, under RTK fixed (1 cm) centimetres; the `gnss` position
+    states the fix's own accuracy."""
+    fused = PoseEstimator(HeadingConfig(source="imu"), (0.0, 0.0))
+    held = PoseEstimator(HeadingConfig(source="imu"), (0.0, 0.0), position=PositionConfig("gnss"))
+    stated = {}
+    for tick in range(4000):
+        t = 0.01 * tick
+        sigma = 0.3 if t >= 20.0 else 0.01  # RMS radius (m)
+        for estimator in (fused, held):
+            estimator.on_measurement("imu", _imu(t, 0.0, yaw=0.0))
+            if tick % 2 == 0:
+                estimator.on_measurement("odometry", _odometry(t, 0.5 * t))
+            if tick % 10 == 0:
+                fix = _noisy_fix(t, 0.5 * t, 0.0, sigma / math.sqrt(2.0))
+                estimator.on_measurement("gnss", fix)
+        if tick in (1999, 3999):
+            stated[tick] = (fused.estimate.position_std, held.estimate.position_std)
+    assert 0.01 * math.sqrt(0.7) <= stated[1999][0] < 0.015
+    assert 0.3 * math.sqrt(0.7) <= stated[3999][0] < 0.3
+    assert stated[1999][1] == pytest.approx(0.01) and stated[3999][1] == pytest.approx(0.3)

@@ -162,3 +162,24 @@ def test_a_goal_by_a_crates_face_approached_across_its_corner_is_come_at_another
     assert y > 0.0  # on the goal's open side
     assert cloud.clearance(np.array([choice.point]))[0] > RrtConfig().robot_radius
     assert math.hypot(x - goal[0], y - goal[1]) <= 3.0 + 1e-9
+
+
+def test_a_goal_the_map_puts_in_a_walls_face_is_no_verdict_while_the_position_is_uncertain():
+    """A 2.1 m thick block whose face the map puts 0.1 m beyond the goal, with no ground seen
+    behind the face: taken as exact, the goal is inside; with the map possibly 0.45 m off (an
+    RTK-float estimate), points round the goal lie in front of the face, so the robot comes
+    closer and looks again. A goal 1 m deep in the block is inside either way."""
+    g = ground()
+    slab = (g[:, 0] >= 3.9) & (g[:, 0] <= 6.0) & (np.abs(g[:, 1]) <= 1.5)
+    block = np.vstack([wall(x, -1.5, 1.5) for x in np.arange(3.9, 6.01, 0.1)])
+    map_ = build_cloud_map(g[~slab], block, RrtConfig())
+    for goal, spread, kind in [
+        ((4.0, 0.0), 0.0, INSIDE),
+        ((4.0, 0.0), 0.45, APPROACH),
+        ((5.0, 0.0), 0.0, INSIDE),
+        ((5.0, 0.0), 0.45, INSIDE),
+    ]:
+        choice = choose_goal(
+            map_, (1.0, 0.0), goal, 0.5, 4.0, final_distance_m=2.0, spread_m=spread
+        )
+        assert choice.kind == kind, (goal, spread, choice)

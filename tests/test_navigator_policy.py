@@ -350,9 +350,10 @@ def test_an_obstacle_lost_in_the_blind_zone_still_blocks(memory_s):
     assert sweep.points["traversable"].all()  # the rock is not in the sweep planned on
     assert 1.0 < 2.9 - second.start[0] < 1.3 and run.done
     if memory_s > 0:
-        # recalled (from each sweep that saw it: the guard's too)
-        recalled = np.unique(np.round(second.obstacles, 3), axis=0)
-        assert len(recalled) == len(rock)
+        # recalled (from each sweep that saw it: the guard's too), over all its xy squares
+        # (the memory keeps a point per 2.5 cm square: the map keeps one per 5 cm voxel)
+        recalled = np.unique(np.round(second.obstacles[:, :2], 3), axis=0)
+        assert len(recalled) == len(np.unique(np.round(rock[:, :2], 3), axis=0))
         assert min_distance(run.track(), rock) > 0.8
     else:
         assert len(second.obstacles) == 0

@@ -44,13 +44,17 @@ class PositionConfig:
     is `gnss`). The rest tune `fused`: slip_std, the odometry's distance error per metre driven
     (the wheels slip and skid; 1.2 +- 0.9 % over 1 s windows measured on a rough course);
     heading_std (rad), the heading's error that turns a metre driven sideways; walk_std
-    (m/sqrt(s)), what moves the body without turning its wheels (sway, a push).
+    (m/sqrt(s)), what moves the body without turning its wheels (sway, a push);
+    fix_correlated_share, the share of a fix's stated variance that is slow (multipath, the
+    float solution's drift: 0.7 for the simulated receiver, correlated over 30-60 s): the
+    filter cannot average it away, so the estimate states it in `Estimate.position_std`.
     """
 
     source: str = constrained("fused", choices=POSITION_SOURCES)
     slip_std: float = constrained(0.03, positive=True)
     heading_std: float = constrained(math.radians(2.0), positive=True, unit="deg")
     walk_std: float = constrained(0.01, positive=True)
+    fix_correlated_share: float = constrained(0.7, min=0.0, max=1.0)
 
 
 class PoseEstimator:
@@ -77,6 +81,7 @@ class PoseEstimator:
             float(lever_arm[2]) if len(lever_arm) > 2 else 0.0,
         )
         self._imu: Any = None
+        self._fix_variance = 0.0  # the latest fix's stated horizontal variance (m^2, trace)
         self._antenna: tuple[float, float] = (math.nan, math.nan)  # the latest valid fix, m
         # The arm's horizontal part (forward, left: m) at that fix's roll and pitch: only the
         # yaw turns it between fixes.
@@ -133,6 +138,7 @@ class PoseEstimator:
         x, y = fix.x - (tilted[0] - level[0]), fix.y - (tilted[1] - level[1])
         covariance = fix.position_covariance
         horizontal_std = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
+        self._fix_variance = float(covariance[0, 0] + covariance[1, 1])
         yaw = self._heading.update(fix.stamp, x, y, imu_yaw, imu_rate, horizontal_std)
         self._antenna, self._level_arm = (fix.x, fix.y), level_arm
         if self._filter is not None:
@@ -151,11 +157,15 @@ class PoseEstimator:
         """The estimate for heading `yaw` (rad) and the latest fix (stamped fix_time s)."""
         position = self._filter
         if position is not None and position.ready:
-            self.estimate = Estimate(x=position.x, y=position.y, yaw=yaw, fix_time=fix_time)
+            # The filter's own uncertainty, and the slow part of the fix's that passes through.
+            slow = position.config.fix_correlated_share * self._fix_variance
+            std = math.sqrt(position.variance + slow)
+            self.estimate = Estimate(position.x, position.y, yaw, fix_time, position_std=std)
             return
         x, y = self._antenna  # NaN before the first fix: the estimate stays invalid
         arm_x, arm_y = _rotated(self._level_arm, yaw)
-        self.estimate = Estimate(x=x - arm_x, y=y - arm_y, yaw=yaw, fix_time=fix_time)
+        std = math.sqrt(self._fix_variance)
+        self.estimate = Estimate(x - arm_x, y - arm_y, yaw, fix_time, position_std=std)
 
 
 class PositionFilter:
@@ -181,6 +191,11 @@ class PositionFilter:
     @property
     def ready(self) -> bool:
         return math.isfinite(self.x) and self._odometry is not None
+
+    @property
+    def variance(self) -> float:
+        """The position's variance (m^2): the trace of its covariance."""
+        return self._cov[0] + self._cov[2]
 
     def roll(self, stamp: float, distance: float, yaw: float) -> None:
         """Odometry: the body has rolled to `distance` (m since the run began) at `stamp`, with

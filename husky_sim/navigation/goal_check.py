@@ -20,7 +20,10 @@ wall, whose base the classifier blurs into the margin); and only when none of th
 from near, and obstacle points fill the cells around the goal (a rock, a box) or no ground was
 seen within the precision of it from two bearings `views_apart` apart (the inside of a box,
 behind its front face: from one side, the ground behind a wall that hides the goal is just as
-unseen), the verdict `inside` (the navigator skips the waypoint as inside an obstacle).
+unseen), the verdict `inside` (the navigator skips the waypoint as inside an obstacle). The map
+is drawn from the pose estimate and the goal is not, so both verdicts must hold wherever within
+`spread_m` of the goal it may lie on the map (a few times the estimate's `position_std`: under
+an RTK-float fix beside a wall the map is 0.3-0.5 m off).
 
 Pure: numpy and a CloudMap (husky_sim.planning.cloud_map). Frames: world, metres.
 """
@@ -70,6 +73,7 @@ def choose_goal(
     final_margin_m: float = 0.1,
     viewed_from: np.ndarray | None = None,
     views_apart: float = 0.0,
+    spread_m: float = 0.0,
 ) -> GoalChoice:
     """What to plan to toward `goal` from `robot` on `cloud_map` (see the module docstring).
 
@@ -83,7 +87,11 @@ def choose_goal(
     grown by final_margin_m, sweeps no obstacle point (`straight_clear`). viewed_from (K, 2):
     where the robot looked at this goal before (m); unseen ground is a verdict only once one of
     them within check_distance_m lies at a bearing from the goal at least views_apart (rad)
-    from the robot's (0: at once).
+    from the robot's (0: at once). spread_m: how far the goal's place on the map may be off
+    (m: the map is drawn from the pose estimate, the goal is not; a few times
+    `Estimate.position_std`, under an RTK-float fix 0.3-0.5 m): both verdicts must hold at every
+    point within spread_m of the goal (a goal 0.6 m beside a wall, on a map 0.4 m off toward
+    it, is no goal inside the wall).
     """
     goal_point = np.asarray(goal, dtype=float)
     margin = cloud_map.obstacle_radius + _CLEAR_BY_M
@@ -100,9 +108,11 @@ def choose_goal(
         cloud_map, robot, goal, precision_m, footprint, final_margin_m
     ):
         return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance)
-    unseen = distance <= check_distance_m and not _ground_seen(cloud_map, goal_point, precision_m)
+    unseen = distance <= check_distance_m and not _ground_seen(
+        cloud_map, goal_point, precision_m + spread_m
+    )
     if distance <= check_distance_m and (
-        (clearance <= inside_m and _obstacle_share(cloud_map, goal_point, inside_m) >= 0.5)
+        _filled(cloud_map, goal_point, inside_m, spread_m)
         or (unseen and _views_apart(goal, robot, viewed_from, check_distance_m) >= views_apart)
     ):
         return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
@@ -169,6 +179,22 @@ def straight_clear(
         & (across <= left + grow)
     )
     return not bool(np.any(swept))
+
+
+def _filled(cloud_map: CloudMap, goal: np.ndarray, inside_m: float, spread_m: float) -> bool:
+    """Whether an obstacle point lies within inside_m of the goal and obstacles fill half the
+    seen cells within inside_m of it (a rock, a box) there and at the 8 points spread_m round
+    it (where the goal may really lie on the map)."""
+    points = [goal]
+    if spread_m > 0.0:
+        angles = np.arange(8) * (math.pi / 4.0)
+        points += list(goal + spread_m * np.column_stack([np.cos(angles), np.sin(angles)]))
+    for point in points:
+        if float(cloud_map.clearance(point[None])[0]) > inside_m:
+            return False
+        if _obstacle_share(cloud_map, point, inside_m) < 0.5:
+            return False
+    return True
 
 
 def _obstacle_share(cloud_map: CloudMap, goal: np.ndarray, within: float) -> float:

@@ -80,6 +80,11 @@ class NavigatorConfig:
     # looks may fall in its shadow (reported course 0, stop and plan without the guard); 90
     # deg sent the robot round a 2 m box for 200 s before its verdict (60 deg: 29 s).
     goal_views_apart: float = constrained(math.radians(60.0), unit="deg", min=0.0, max=180.0)
+    # The map is drawn from the pose estimate, the goal is not: an obstacle verdict must hold
+    # wherever within this many Estimate.position_std of the goal it may really lie on the map
+    # (under an RTK-float fix beside a wall the estimate is 0.3-0.5 m off, and a free goal
+    # 0.6 m from the wall lands 0.2 m from it; 0: the goal's place taken as exact).
+    goal_position_spread: float = constrained(1.5, nonnegative=True)
     # ... and from at most this far (m; 0: never) a goal in the margin with no clear point near
     # it is driven to straight when the robot's footprint, grown by final_margin_m, sweeps no
     # obstacle point on the way (goal_check.straight_clear): a goal 0.6-1 m from a wall whose

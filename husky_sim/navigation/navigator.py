@@ -147,6 +147,7 @@ class NavigatorPolicy(WaypointPolicy):
         self.cases = {"reached": 0, "not_reached": 0, "unreachable": 0}
         self.skips: list[dict] = []  # per skipped waypoint: its number, when, and why
         self._progress = _Progress()
+        self._position_std = 0.0  # the latest estimate's (m): goal_check's spread
         self._resume_at = 0.0
         self._local_for = -1
         self._local_case = ""
@@ -210,6 +211,7 @@ class NavigatorPolicy(WaypointPolicy):
             self._set_state(State.WAIT_SENSORS, "(no fresh GNSS fix or LiDAR sweep)")
             return Twist(0.0, 0.0)
         pose = Pose2D(estimate.x, estimate.y, estimate.yaw)
+        self._position_std = estimate.position_std
         self.tracker.update(pose.x, pose.y)
         if self.tracker.finished:
             self._set_state(State.DONE)
@@ -538,6 +540,7 @@ class NavigatorPolicy(WaypointPolicy):
             final_margin_m=config.final_margin_m,
             viewed_from=np.array(self._progress.viewed_from, dtype=float).reshape(-1, 2),
             views_apart=config.goal_views_apart,
+            spread_m=config.goal_position_spread * self._position_std,
         )
         if not attempt:
             self._progress.viewed_from.append(start)

@@ -49,7 +49,9 @@ class SweepPerception:
         self.config = config
         self.classifier = classifier
         self._mount = np.array(mount, dtype=float).reshape(3)
-        self._memory = BlindMemory(config.blind_memory_s, config.blind_zone)
+        self._memory = BlindMemory(
+            config.blind_memory_s, config.blind_zone, cell=0.5 * config.rrt.obstacle_voxel
+        )
         self._latest: Perception | None = None
 
     def perceive(

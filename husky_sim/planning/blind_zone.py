@@ -157,16 +157,21 @@ class BlindMemory:
     trunk nearer than its minimum range, just as the robot gets close. The obstacle points of
     the sweeps of the last `seconds` are kept (world frame) and, for a new sweep, those that lie
     in its blind zone (`in_blind_zone`: nearer than the ground it sees in their sector) join its
-    obstacles; wherever the new sweep sees the ground, it alone decides.
+    obstacles; wherever the new sweep sees the ground, it alone decides. With `cell` > 0, a
+    sweep keeps one point per `cell`-sized xy square (the first): a trunk's or a wall's face
+    returns tens of points per square centimetre, and the planner's map keeps one per 5 cm
+    (CloudMap's obstacle voxels).
     """
 
     def __init__(
         self,
         seconds: float,
         config: BlindZoneConfig = BlindZoneConfig(),  # noqa: B008 - frozen, immutable
+        cell: float = 0.0,
     ) -> None:
         self.seconds = seconds
         self.config = config
+        self.cell = float(cell)
         self._sweeps: list[tuple[float, np.ndarray]] = []  # (stamp, obstacle points (K, 3))
 
     def recall(
@@ -217,4 +222,8 @@ class BlindMemory:
                 robot = as_point(robot_xy, "robot_xy")
                 offset = points[:, :2] - robot
                 points = points[np.einsum("ij,ij->i", offset, offset) <= within_m**2]
+            if self.cell > 0.0 and len(points):
+                cells = np.floor(points[:, :2] / self.cell).astype(np.int64)
+                _, first = np.unique(cells[:, 0] * 2**32 + cells[:, 1], return_index=True)
+                points = points[np.sort(first)]
             self._sweeps.append((stamp, points))
