@@ -36,6 +36,7 @@ class RunMetrics:
     side_plans / side_switches: continuous mode's extra plans for a detour on the side being
     taken, and the paths adopted on the other side (null for other policies). narrowed: the
     visits the navigator planned again with its narrowed obstacle margin (waypoint, t, why).
+    fix_waits: the visits it held still for a better fix before a skip (waypoint, t, why).
     false_skips ... min_clearance_m: a navigator run judged on the world's ground truth
     (husky_sim.outcomes: skips that were free and reachable; the shortest collision-free route;
     distance driven over it; mission time over it at top speed; the robot outline's smallest
@@ -72,6 +73,7 @@ class RunMetrics:
     side_plans: int | None = None
     side_switches: int | None = None
     narrowed: tuple[Mapping[str, Any], ...] = ()
+    fix_waits: tuple[Mapping[str, Any], ...] = ()
     mode: str | None = None
     classifier: str | None = None
     global_path_length_m: float | None = None

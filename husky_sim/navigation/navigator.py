@@ -117,6 +117,7 @@ class _Progress:
     stall_since: float = 0.0  # ... the robot has not come since this time
     side: int = 0  # continuous mode: the side (+1 left, -1 right) its detour takes, 0 none yet
     narrow: bool = False  # planned with the narrowed margin (config.narrow_robot_radius_m)
+    waited: bool = False  # held still for a better fix before a skip (config.fix_wait_s)
     looked_from: list[tuple[float, float]] = field(default_factory=list)  # its counted plans
     viewed_from: list[tuple[float, float]] = field(default_factory=list)  # all its plans
 
@@ -148,6 +149,8 @@ class NavigatorPolicy(WaypointPolicy):
         self.skips: list[dict] = []  # per skipped waypoint: its number, when, and why
         self._progress = _Progress()
         self._position_std = 0.0  # the latest estimate's (m): goal_check's spread
+        self._waiting_fix = False  # the PAUSE is a wait for a better fix (`_wait_for_fix`)
+        self.fix_waits: list[dict] = []  # per wait: the waypoint, when, why it would be skipped
         self._resume_at = 0.0
         self._local_for = -1
         self._local_case = ""
@@ -219,8 +222,12 @@ class NavigatorPolicy(WaypointPolicy):
         if self._local_for != self.tracker.target_index:
             self.local = None  # the waypoint was reached: its local path is done
         if self.state == State.PAUSE:
-            if now + 1e-9 < self._resume_at:
+            settled = self._waiting_fix and not self._uncertain()
+            if now + 1e-9 < self._resume_at and not settled:
                 return Twist(0.0, 0.0)
+            if self._waiting_fix:  # what the blind zone remembers sits where the bad fix put it
+                self.perception.forget()
+            self._waiting_fix = False
             self._set_state(State.FOLLOW)
         if self.local is not None:
             self.local.update(pose.x, pose.y)
@@ -307,6 +314,43 @@ class NavigatorPolicy(WaypointPolicy):
         its plans count toward max_attempts (escape_after, skips) as stop_and_plan's do."""
         stalled_s = self._now - self._progress.stall_since
         return self.config.mode == "continuous" and stalled_s > self.config.commit_after_s
+
+    def _uncertain(self) -> bool:
+        """The goal's place on the map may be off by more than fix_wait_spread_m (m):
+        goal_position_spread times the latest estimate's position_std (RTK float: 0.3-0.5 m)."""
+        config = self.config
+        return config.goal_position_spread * self._position_std > config.fix_wait_spread_m
+
+    def _wait_for_fix(self, index: int, why: str) -> bool:
+        """Near the goal, before a skip for `why` under an uncertain position (`_uncertain`):
+        hold still for up to fix_wait_s (until the position is certain again, at most), once
+        per visit, then plan the visit afresh. Beside a wall under RTK float, the map is off by
+        the estimate's error and a free goal 0.6 m from the wall lands 0.2 m from it: no way
+        to it is safe, but the error moves on within a minute (its correlation time is 30-60
+        s). False when it has waited already, waiting is off or the position is certain."""
+        progress, config = self._progress, self.config
+        if progress.waited or config.fix_wait_s <= 0 or not self._uncertain():
+            return False
+        progress.waited = True
+        progress.attempts, progress.best_distance = 0, math.inf
+        progress.stall_distance = math.inf
+        progress.stall_since = self._now + config.fix_wait_s
+        self.local = None
+        self._resume_at = self._now + config.fix_wait_s
+        self._waiting_fix = True
+        wait = {"waypoint": index + 1, "t": round(self._now, 2), "why": why}
+        self.fix_waits.append(wait)
+        self._set_state(
+            State.PAUSE,
+            f"waypoint {index + 1}: {why} under an uncertain position: waiting for a better fix",
+        )
+        self._emit(
+            "note",
+            f"navigator: waypoint {index + 1}: {why}; the position is uncertain "
+            f"(+-{self._position_std:.2f} m): waiting up to {config.fix_wait_s:g} s for a fix",
+            data=dict(wait),
+        )
+        return True
 
     def _radius(self) -> float:
         """The obstacle margin (m) of the current visit's plans: rrt.robot_radius, or the
@@ -420,6 +464,8 @@ class NavigatorPolicy(WaypointPolicy):
             why = ""
         if why and why != "goal inside an obstacle" and self._narrow(index, why):
             self._plan(pose)  # again at once, through the gaps the wide margin closed
+            return
+        if why and distance <= self.config.goal_check_distance_m and self._wait_for_fix(index, why):
             return
         if why:
             self._skip(index, why)
@@ -615,6 +661,7 @@ class NavigatorPolicy(WaypointPolicy):
                 "paths_blocked": self.blocked,
                 "side_plans": self.side_plans,
                 "narrowed": list(self.narrowed),
+                "fix_waits": list(self.fix_waits),
                 "side_switches": self.side_switches,
                 "mode": self.config.mode,
                 "classifier": self.config.classifier,
