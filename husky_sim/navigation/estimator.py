@@ -137,8 +137,8 @@ class PoseEstimator:
         tilted = _rotated(level_arm, self.estimate.yaw)
         x, y = fix.x - (tilted[0] - level[0]), fix.y - (tilted[1] - level[1])
         covariance = fix.position_covariance
-        horizontal_std = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
         self._fix_variance = float(covariance[0, 0] + covariance[1, 1])
+        horizontal_std = math.sqrt(0.5 * self._fix_variance)
         yaw = self._heading.update(fix.stamp, x, y, imu_yaw, imu_rate, horizontal_std)
         self._antenna, self._level_arm = (fix.x, fix.y), level_arm
         if self._filter is not None:

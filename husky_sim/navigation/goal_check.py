@@ -185,26 +185,34 @@ def _filled(cloud_map: CloudMap, goal: np.ndarray, inside_m: float, spread_m: fl
     """Whether an obstacle point lies within inside_m of the goal and obstacles fill half the
     seen cells within inside_m of it (a rock, a box) there and at the 8 points spread_m round
     it (where the goal may really lie on the map)."""
-    points = [goal]
+    points = goal[None]
     if spread_m > 0.0:
         angles = np.arange(8) * (math.pi / 4.0)
-        points += list(goal + spread_m * np.column_stack([np.cos(angles), np.sin(angles)]))
-    for point in points:
-        if float(cloud_map.clearance(point[None])[0]) > inside_m:
-            return False
-        if _obstacle_share(cloud_map, point, inside_m) < 0.5:
-            return False
-    return True
+        ring = goal + spread_m * np.column_stack([np.cos(angles), np.sin(angles)])
+        points = np.vstack([points, ring])
+    if np.any(cloud_map.clearance(points) > inside_m):
+        return False
+    reach = inside_m + spread_m + 1e-6  # the points any of the shares can count, cut once
+    obstacles, ground = (
+        cloud[np.hypot(cloud[:, 0] - goal[0], cloud[:, 1] - goal[1]) <= reach]
+        for cloud in (cloud_map.obstacle_points, cloud_map.traversable_points)
+    )
+    return all(
+        _obstacle_share(obstacles, ground, cloud_map.resolution, point, inside_m) >= 0.5
+        for point in points
+    )
 
 
-def _obstacle_share(cloud_map: CloudMap, goal: np.ndarray, within: float) -> float:
-    """The share of the map's cells (its grid resolution) within `within` m of the goal that
-    hold an obstacle point, among those that hold any point: a rock or a box there fills
-    most of them; a few stray obstacle returns in tall grass or on rough ground do not."""
+def _obstacle_share(
+    obstacles: np.ndarray, ground: np.ndarray, resolution: float, goal: np.ndarray, within: float
+) -> float:
+    """The share of the map's cells (`resolution` m) within `within` m of the goal that hold an
+    obstacle point, among those that hold any point (obstacle or ground): a rock or a box there
+    fills most of them; a few stray obstacle returns in tall grass or on rough ground do not."""
     cells = []
-    for points in (cloud_map.obstacle_points, cloud_map.traversable_points):
+    for points in (obstacles, ground):
         near = points[np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) <= within]
-        cells.append({tuple(cell) for cell in np.floor(near / cloud_map.resolution).astype(int)})
+        cells.append({tuple(cell) for cell in np.floor(near / resolution).astype(int)})
     obstacle, seen = cells[0], cells[0] | cells[1]
     return len(obstacle) / len(seen) if seen else 0.0
 

@@ -315,26 +315,38 @@ class NavigatorPolicy(WaypointPolicy):
         stalled_s = self._now - self._progress.stall_since
         return self.config.mode == "continuous" and stalled_s > self.config.commit_after_s
 
-    def _uncertain(self) -> bool:
-        """The goal's place on the map may be off by more than fix_wait_spread_m (m):
-        goal_position_spread times the latest estimate's position_std (RTK float: 0.3-0.5 m)."""
-        config = self.config
-        return config.goal_position_spread * self._position_std > config.fix_wait_spread_m
+    def _spread(self) -> float:
+        """How far (m) the goal's place on the map may be off: goal_position_spread times the
+        latest estimate's position_std (RTK fixed: 0.02 m; float: 0.3-0.5 m)."""
+        return self.config.goal_position_spread * self._position_std
 
-    def _wait_for_fix(self, index: int, why: str) -> bool:
+    def _uncertain(self) -> bool:
+        """The goal's place on the map may be off by more than fix_wait_spread_m (m)."""
+        return self._spread() > self.config.fix_wait_spread_m
+
+    def _restart(self, progress: _Progress, since: float) -> None:
+        """The visit counts its attempts and its stall clock afresh from `since` (s)."""
+        progress.attempts, progress.best_distance = 0, math.inf
+        progress.stall_distance, progress.stall_since = math.inf, since
+
+    def _wait_for_fix(self, index: int, why: str, distance: float) -> bool:
         """Near the goal, before a skip for `why` under an uncertain position (`_uncertain`):
         hold still for up to fix_wait_s (until the position is certain again, at most), once
         per visit, then plan the visit afresh. Beside a wall under RTK float, the map is off by
         the estimate's error and a free goal 0.6 m from the wall lands 0.2 m from it: no way
         to it is safe, but the error moves on within a minute (its correlation time is 30-60
-        s). False when it has waited already, waiting is off or the position is certain."""
+        s). False when it has waited already, waiting is off, the goal is farther than
+        goal_check_distance_m (`distance`, m) or the position is certain."""
         progress, config = self._progress, self.config
-        if progress.waited or config.fix_wait_s <= 0 or not self._uncertain():
+        if (
+            progress.waited
+            or config.fix_wait_s <= 0
+            or distance > config.goal_check_distance_m
+            or not self._uncertain()
+        ):
             return False
         progress.waited = True
-        progress.attempts, progress.best_distance = 0, math.inf
-        progress.stall_distance = math.inf
-        progress.stall_since = self._now + config.fix_wait_s
+        self._restart(progress, self._now + config.fix_wait_s)
         self.local = None
         self._resume_at = self._now + config.fix_wait_s
         self._waiting_fix = True
@@ -368,8 +380,7 @@ class NavigatorPolicy(WaypointPolicy):
         if progress.narrow or not 0.0 < narrow < config.rrt.robot_radius:
             return False
         progress.narrow = True
-        progress.attempts, progress.best_distance = 0, math.inf
-        progress.stall_distance, progress.stall_since = math.inf, self._now
+        self._restart(progress, self._now)
         self.narrowed.append({"waypoint": index + 1, "t": round(self._now, 2), "why": why})
         self._emit(
             "narrow",
@@ -465,7 +476,7 @@ class NavigatorPolicy(WaypointPolicy):
         if why and why != "goal inside an obstacle" and self._narrow(index, why):
             self._plan(pose)  # again at once, through the gaps the wide margin closed
             return
-        if why and distance <= self.config.goal_check_distance_m and self._wait_for_fix(index, why):
+        if why and self._wait_for_fix(index, why, distance):
             return
         if why:
             self._skip(index, why)
@@ -586,7 +597,7 @@ class NavigatorPolicy(WaypointPolicy):
             final_margin_m=config.final_margin_m,
             viewed_from=np.array(self._progress.viewed_from, dtype=float).reshape(-1, 2),
             views_apart=config.goal_views_apart,
-            spread_m=config.goal_position_spread * self._position_std,
+            spread_m=self._spread(),
         )
         if not attempt:
             self._progress.viewed_from.append(start)

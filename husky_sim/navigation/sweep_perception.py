@@ -49,8 +49,10 @@ class SweepPerception:
         self.config = config
         self.classifier = classifier
         self._mount = np.array(mount, dtype=float).reshape(3)
+        self._memory = BlindMemory(
+            config.blind_memory_s, config.blind_zone, cell=0.5 * config.rrt.obstacle_voxel
+        )
         self._latest: Perception | None = None
-        self.forget()
 
     def perceive(
         self,
@@ -116,10 +118,7 @@ class SweepPerception:
     def forget(self) -> None:
         """Drop the blind-zone memory (and the cached perception): its points sit where the
         pose estimates of their sweeps put them, and those may have been off."""
-        config = self.config
-        self._memory = BlindMemory(
-            config.blind_memory_s, config.blind_zone, cell=0.5 * config.rrt.obstacle_voxel
-        )
+        self._memory.clear()
         self._latest = None
 
     def to_world(self, cloud, pose: Pose2D) -> np.ndarray:

@@ -174,6 +174,10 @@ class BlindMemory:
         self.cell = float(cell)
         self._sweeps: list[tuple[float, np.ndarray]] = []  # (stamp, obstacle points (K, 3))
 
+    def clear(self) -> None:
+        """Forget every sweep kept so far."""
+        self._sweeps = []
+
     def recall(
         self,
         stamp: float,
