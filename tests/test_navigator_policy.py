@@ -541,3 +541,19 @@ def test_a_goal_the_position_error_puts_by_a_wall_is_waited_for_not_skipped(wait
         assert min_distance(run.track(), face) > 0.5  # the robot's half length: no contact
     else:
         assert outcome["waypoints_skipped"] == 1 and not outcome["fix_waits"]
+
+
+def test_the_wait_for_a_fix_never_outlasts_the_missions_stuck_window():
+    """The same goal under a float error that never settles: the robot holds still once, for
+    half the mission's stuck_time_s (10 s), not its fix_wait_s of 60 s (the runner fails a
+    robot that stands still for stuck_time_s), plans again, then skips the goal."""
+    face = block((6.6, -2.0, 0.0), (7.6, 2.0, 1.0), step=0.1)
+    ctx = context([(6.0, 0.0)], navigator={"fix_wait_s": 60.0})
+    policy = navigator(ctx)
+    float_error = lambda t: (-0.4, 0.0, 0.3)  # noqa: E731
+    run = drive(policy, SyntheticWorld(face), Pose2D(0.0, 0.0, 0.0), 150.0, error=float_error)
+    outcome = policy.outcome()
+    assert len(outcome["fix_waits"]) == 1 and outcome["waypoints_skipped"] == 1
+    waited_at = outcome["fix_waits"][0]["t"]
+    resumed = min(event.t for event in run.of("plan") if event.t > waited_at + 0.05)
+    assert resumed - waited_at == pytest.approx(0.5 * ctx.scenario.mission.stuck_time_s, abs=0.3)

@@ -86,10 +86,13 @@ class NavigatorConfig:
     # 0.6 m from the wall lands 0.2 m from it; 0: the goal's place taken as exact).
     goal_position_spread: float = constrained(1.5, nonnegative=True)
     # Near a goal, a visit that would be skipped while that spread exceeds fix_wait_spread_m
-    # (m; RTK fixed: 0.02, float: 0.3-0.5) holds still for up to fix_wait_s (s; 0: never)
-    # first, once, for the position to settle or its error to move on (30-60 s correlated),
-    # then plans afresh: beside a wall, no way to a goal the map puts 0.2 m from it is safe.
-    fix_wait_s: float = constrained(60.0, nonnegative=True)
+    # (m; RTK fixed: 0.02, float: 0.3-0.5) holds still for up to fix_wait_s (s; 0: never;
+    # and at most half the mission's stuck_time_s, which fails a robot held still) first,
+    # once, for the position to settle or its error to move on (30-60 s correlated), then
+    # plans afresh: beside a wall, no way to a goal the map puts 0.2 m from it is safe. Off by
+    # default: no fresh course needed it, and on reported course 38 (continuous) the wait and
+    # the slow plans around it still tripped the 40 s stuck window.
+    fix_wait_s: float = constrained(0.0, nonnegative=True)
     fix_wait_spread_m: float = constrained(0.1, nonnegative=True)
     # ... and from at most this far (m; 0: never) a goal in the margin with no clear point near
     # it is driven to straight when the robot's footprint, grown by final_margin_m, sweeps no

@@ -331,7 +331,8 @@ class NavigatorPolicy(WaypointPolicy):
 
     def _wait_for_fix(self, index: int, why: str, distance: float) -> bool:
         """Near the goal, before a skip for `why` under an uncertain position (`_uncertain`):
-        hold still for up to fix_wait_s (until the position is certain again, at most), once
+        hold still for up to fix_wait_s, and half the mission's stuck_time_s at most (until
+        the position is certain again, at most), once
         per visit, then plan the visit afresh. Beside a wall under RTK float, the map is off by
         the estimate's error and a free goal 0.6 m from the wall lands 0.2 m from it: no way
         to it is safe, but the error moves on within a minute (its correlation time is 30-60
@@ -345,10 +346,12 @@ class NavigatorPolicy(WaypointPolicy):
             or not self._uncertain()
         ):
             return False
+        # Never as long as the mission's stuck window: a robot held still that long fails.
+        wait_s = min(config.fix_wait_s, 0.5 * self.mission.stuck_time_s)
         progress.waited = True
-        self._restart(progress, self._now + config.fix_wait_s)
+        self._restart(progress, self._now + wait_s)
         self.local = None
-        self._resume_at = self._now + config.fix_wait_s
+        self._resume_at = self._now + wait_s
         self._waiting_fix = True
         wait = {"waypoint": index + 1, "t": round(self._now, 2), "why": why}
         self.fix_waits.append(wait)
@@ -359,7 +362,7 @@ class NavigatorPolicy(WaypointPolicy):
         self._emit(
             "note",
             f"navigator: waypoint {index + 1}: {why}; the position is uncertain "
-            f"(+-{self._position_std:.2f} m): waiting up to {config.fix_wait_s:g} s for a fix",
+            f"(+-{self._position_std:.2f} m): waiting up to {wait_s:g} s for a fix",
             data=dict(wait),
         )
         return True
