@@ -128,20 +128,38 @@ def test_a_zero_direction_is_a_miss_not_an_error(world):
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_the_fan_culled_sweep_is_the_unculled_cast_of_its_rays(world, engine):
-    """The sweep meets primitives through primitives.fan_candidates; Raycaster.cast tests every
-    primitive: the same bits."""
+    """The sweep meets primitives through primitives.fan_candidates, column by column
+    (Embree: sweep_kernel; Open3D: ray_kernels.nearest_exact_fans); Raycaster.cast tests
+    every primitive: the same geoms, ranges within the quantisation step, the same incidence."""
     model, data, semantics = world
     raycaster = Raycaster.from_model(model, data, semantics, engine=engine)
     config = LidarConfig(columns=512, range_noise_m=0.0)
     lidar = Lidar(config, model, semantics, np.random.default_rng(0), raycaster)
     cloud = lidar.sample(data)
-    buffers = lidar._buffers
-    unculled = raycaster.cast(buffers.rays[:, :3], buffers.rays[:, 3:])
-    assert np.array_equal(buffers.distance, unculled.distance)
-    assert np.array_equal(raycaster.geom_ids(buffers.geometry), unculled.geom_id)
-    assert np.array_equal(buffers.normal, unculled.normal)
-    hit_primitives = np.isin(cloud.points["geom"], [model.geom(name).id for name in NAMES[:5]])
+    rays = lidar.sweep_rays(data)
+    unculled = raycaster.cast(rays[:, :3], rays[:, 3:])
+    if engine == "open3d":  # the unfused path leaves its rays' hits in the buffers: same bits
+        buffers = lidar._buffers
+        assert np.array_equal(buffers.rays, rays)
+        assert np.array_equal(buffers.distance, unculled.distance)
+        assert np.array_equal(raycaster.geom_ids(buffers.geometry), unculled.geom_id)
+        assert np.array_equal(buffers.normal, unculled.normal)
+    step = config.range_resolution_m
+    expected = np.rint(unculled.distance / step) * step
+    returns = (expected >= config.min_range_m) & (expected <= config.max_range_m)
+    points = cloud.points
+    assert len(points) == returns.sum()
+    np.testing.assert_array_equal(points["geom"], unculled.geom_id[returns])
+    assert np.max(np.abs(points["range"] - expected[returns])) <= step * 1.001
+    assert np.mean(points["range"] != expected[returns].astype(np.float32)) < 1e-3
+    incidence = np.abs(np.sum(unculled.normal * rays[:, 3:], axis=1))[returns]
+    reflectivity = points["intensity"] / np.maximum(incidence, 1e-9)
+    hit_primitives = np.isin(points["geom"], [model.geom(name).id for name in NAMES[:5]])
     assert hit_primitives.sum() > 500
+    # One reflectivity per class: the intensity is reflectivity x |cos(incidence)|.
+    for label in np.unique(points["label"]):
+        ratios = reflectivity[(points["label"] == label) & (incidence > 0.2)]
+        assert np.ptp(ratios) < 1e-4 * np.max(ratios)
 
 
 def test_fan_candidates_keep_every_primitive_a_fan_ray_meets():

@@ -24,9 +24,10 @@ parity of surface crossings along the sensor axes) is left out.
 
 Backends (`LidarConfig.backend`, husky_sim.sensors.lidar_config): `scene` casts on the
 raycaster's exact shapes (planes, primitives: each column's fan meets only the primitives near
-it, ray_kernels.nearest_exact_fans) and its ray engine's triangles (the direct Embree binding:
-ray_kernels.trace_sweep, one part per core; the Open3D fallback: fill, exact shapes, Open3D,
-measure in one part), `mujoco` through mj_multiRay (the reference).
+it) and its ray engine's triangles (the direct Embree binding: sweep_kernel.trace_columns, a
+column at a time, several parts per core; the Open3D fallback: fill, exact shapes
+(ray_kernels.nearest_exact_fans), Open3D, measure in one part), `mujoco` through mj_multiRay
+(the reference).
 
 Tall grass (class `tall_grass`) is porous: the scene leaves it out and each sweep's returns
 through it are re-drawn (husky_sim.sensors.tall_grass). `dropout` then drops that fraction of
@@ -48,7 +49,7 @@ import numpy as np
 from scipy import ndimage, special
 
 from husky_sim.errors import InputError
-from husky_sim.sensors import ray_kernels
+from husky_sim.sensors import ray_kernels, sweep_kernel
 from husky_sim.sensors.lidar_config import LidarConfig
 from husky_sim.sensors.lidar_models import apply_mount
 from husky_sim.sensors.point_cloud import POINT_DTYPE, PointCloud  # re-exported
@@ -101,10 +102,10 @@ class Lidar:
     listed, column by column (the firing order, so `t` never decreases along the cloud); the
     rays the robot's own body blocks (`self_occluded`, fixed by the mount) are never cast.
     Range noise is drawn for every ray id, hit or not, so both backends put the same noise on
-    the same ray. The sweep is cast in one part per raycaster thread (ray_kernels.trace_sweep:
-    fill, exact shapes, Embree, range; then ray_kernels.write_points), each part's points
-    written where its rays start and closed up afterwards: the cloud is the same bytes for any
-    thread count.
+    the same ray. The sweep is cast in parts of whole columns, taken in turn by the raycaster's
+    threads (sweep_kernel.trace_columns: exact shapes, Embree, range and points of one column
+    at a time), each part's points written where its rays start and closed up afterwards: the
+    cloud is the same bytes for any thread count.
     """
 
     def __init__(
@@ -170,14 +171,14 @@ class Lidar:
         ray = np.flatnonzero(~self.self_occluded)
         ray = ray[np.lexsort((ray // columns, ray % columns))]
         self._cast = ray
-        # Parts of a sweep, contiguous runs of whole packets, _PARTS_PER_THREAD per raycaster
-        # thread, taken in turn by whichever thread is free (sample): a thread another process
-        # slows down takes fewer (with one fixed part per thread the sweep waited for it).
-        # An engine that holds the GIL (Open3D) casts the sweep in one part, on its own threads.
-        packets = -(-len(ray) // 8)
+        # Parts of a sweep, runs of whole columns, _PARTS_PER_THREAD per raycaster thread,
+        # taken in turn by whichever thread is free (sample): a thread another process slows
+        # down takes fewer (with one fixed part per thread the sweep waited for it). An engine
+        # that holds the GIL (Open3D) casts the sweep in one part, on its own threads.
+        self._column_start = np.searchsorted(ray % columns, np.arange(columns + 1))
         parts = raycaster.threads * _PARTS_PER_THREAD if raycaster.engine.releases_gil else 1
-        bounds = np.linspace(0, packets, parts + 1)
-        bounds = np.unique(np.minimum(8 * np.round(bounds).astype(np.int64), len(ray)))
+        bounds = np.unique(np.round(np.linspace(0, columns, parts + 1)).astype(np.int64))
+        bounds = np.unique(self._column_start[bounds])
         self._parts = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._beams, self._range_model, self._buffers, self._point_model = self._kernel_inputs()
 
@@ -193,6 +194,7 @@ class Lidar:
         beams = ray_kernels.Beams(
             ring=(ray // columns).astype(np.uint16),
             column=(ray % columns).astype(np.uint16),
+            column_start=self._column_start.astype(np.int64),
             ray_id=ray,
             cos_altitude=self._cos_altitude,
             sin_altitude=self._sin_altitude,
@@ -324,28 +326,25 @@ class Lidar:
         draws: np.ndarray,
         rows: np.ndarray,
     ) -> int:
-        """Fill, cast and measure the cast rays part[0] .. part[1] - 1, and write their points
-        from rows[part[0]] on, block by block (ray_kernels.trace_sweep); the count of points."""
+        """Cast and measure the cast rays part[0] .. part[1] - 1 (whole columns), and write their
+        points from rows[part[0]] on (sweep_kernel.trace_columns); the count of points."""
         engine = self.raycaster.engine
         if not engine.fused:
             return self._trace_unfused(part, sweep, draws, rows)
         first, last = part
-        measured, written = ray_kernels.trace_sweep(
+        columns = self._beams.column
+        return sweep_kernel.trace_columns(
             engine.triangles,
             self.raycaster.exact,
-            first,
-            last,
+            int(columns[first]),
+            int(columns[last - 1]) + 1,
             sweep,
             self._beams,
             draws,
             self._range_model,
-            self._buffers,
             self._point_model,
             rows[first:last],
         )
-        if written != measured:
-            raise RuntimeError(f"LiDAR: {written} points written, {measured} measured")
-        return written
 
     def _trace_unfused(
         self,

@@ -296,8 +296,18 @@ def fan_candidates(
         y = wx * up[0] + wy * up[1] + wz * up[2]
         # The sphere cuts the fan's plane in a disc of radius `disc` about (x, y).
         disc = math.sqrt(reach * reach - across * across) + 1e-3
-        centre = math.hypot(x, y)
         low, high = -2.0, 2.0
+        if x > disc:  # the disc lies in front: its angular range in closed form, no trig
+            # sin(heading +- half), heading = atan2(y, x), sin(half) = disc / |(x, y)|; 1e-4
+            # on the sine covers 1e-4 rad.
+            squared = x * x + y * y
+            leg = math.sqrt(squared - disc * disc)
+            low = (y * leg - x * disc) / squared - 1e-4
+            high = (y * leg + x * disc) / squared + 1e-4
+            candidates[count], sine_low[count], sine_high[count] = p, low, high
+            count += 1
+            continue
+        centre = math.hypot(x, y)
         if centre > disc:
             heading, half = math.atan2(y, x), math.asin(disc / centre) + 1e-4
             if heading - half >= 0.5 * math.pi or heading + half <= -0.5 * math.pi:

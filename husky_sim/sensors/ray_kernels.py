@@ -1,8 +1,9 @@
 """Compiled (numba) per-ray loops of the ray caster and the LiDAR: one pass where numpy needs ten.
 
 Each kernel is a plain loop over rays, compiled once per machine (`cache=True`), releasing the
-GIL so that the LiDAR runs one per core on parts of a sweep. Results are bit-for-bit those of
-the same arithmetic in numpy, in float32 where the LiDAR works in float32, whatever the split.
+GIL. Results are bit-for-bit those of the same arithmetic in numpy, in float32 where the LiDAR
+works in float32, whatever the split. (The LiDAR sweep on the Embree engine has its own,
+column-by-column kernel, husky_sim.sensors.sweep_kernel, on these inputs.)
 
 The Embree kernels cast packets of 8 consecutive rays (rtcIntersect8, husky_sim.sensors.embree):
 within a column the rays share an origin and fan out by 0.35 deg, so a packet walks one path
@@ -72,7 +73,8 @@ class Beams(NamedTuple):
     """The fixed layout of the rays a LiDAR casts (its cast rays, in cast order)."""
 
     ring: np.ndarray  # uint16 per cast ray
-    column: np.ndarray  # uint16 per cast ray
+    column: np.ndarray  # uint16 per cast ray (ascending: the rays go column by column)
+    column_start: np.ndarray  # int64 (columns + 1,): column j's cast rays start at [j]
     ray_id: np.ndarray  # int64 per cast ray: ring * columns + column, picks its noise draw
     cos_altitude: np.ndarray  # float32 per ring
     sin_altitude: np.ndarray  # float32 per ring
@@ -115,9 +117,6 @@ class PointModel(NamedTuple):
 
 # Columns whose fans share one prefilter of the primitives (nearest_exact_fans).
 _FAN_GROUP = 8
-
-# Rays per block of trace_sweep (a multiple of the packet size).
-_BLOCK = 1024
 
 
 @numba.njit(cache=True, nogil=True)
@@ -495,38 +494,6 @@ def measure_ranges(
         else:
             measured[k] = np.nan
     return count
-
-
-@numba.njit(cache=True, nogil=True)
-def trace_sweep(
-    scene: TriangleScene,
-    exact: ExactShapes,
-    first: int,
-    last: int,
-    sweep: SweepPose,
-    beams: Beams,
-    draws: np.ndarray,
-    ranges: RangeModel,
-    buffers: RayBuffers,
-    model: PointModel,
-    out: np.ndarray,
-) -> tuple[int, int]:
-    """fill_rays, nearest_exact_fans, triangles_within, measure_ranges and write_points on rays
-    first .. last - 1 of a sweep (into buffers, points into `out` from row 0), block by block;
-    return (returns measured, points written), equal unless something is wrong. One call per
-    part of a sweep; parts may run on separate threads."""
-    measured = written = 0
-    for start in range(first, last, _BLOCK):  # blocks that stay in cache from pass to pass
-        stop = min(start + _BLOCK, last)
-        rays, distance, geometry, normal = (
-            buffers.rays, buffers.distance, buffers.geometry, buffers.normal,
-        )  # fmt: skip
-        fill_rays(rays, start, stop, sweep, beams)
-        nearest_exact_fans(exact, rays, start, stop, sweep, beams, distance, geometry, normal)
-        triangles_within(scene, rays, start, stop, distance, geometry, normal)
-        measured += measure_ranges(buffers, start, stop, draws, beams.ray_id, ranges)
-        written += write_points(out[written:], start, stop, buffers, beams, model)
-    return measured, written
 
 
 @numba.njit(cache=True, nogil=True)
