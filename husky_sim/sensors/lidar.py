@@ -101,11 +101,12 @@ class Lidar:
     of two outer products, without per-ray 3x3 products. The rays are cast, and the points
     listed, column by column (the firing order, so `t` never decreases along the cloud); the
     rays the robot's own body blocks (`self_occluded`, fixed by the mount) are never cast.
-    Range noise is drawn for every ray id, hit or not, so both backends put the same noise on
-    the same ray. The sweep is cast in parts of whole columns, taken in turn by the raycaster's
-    threads (sweep_kernel.trace_columns: exact shapes, Embree, range and points of one column
-    at a time), each part's points written where its rays start and closed up afterwards: the
-    cloud is the same bytes for any thread count.
+    A ray's range noise is a hash of the sweep's noise key (one draw of the stream) and its ray
+    id (ray_kernels.noise_draw), so both backends put the same noise on the same ray, and the
+    thread that casts a ray draws its noise. The sweep is cast in parts of whole columns,
+    taken in turn by the raycaster's threads (sweep_kernel.trace_columns: exact shapes, Embree,
+    range and points of one column at a time), each part's points written where its rays
+    start and closed up afterwards: the cloud is the same bytes for any thread count.
     """
 
     def __init__(
@@ -151,7 +152,6 @@ class Lidar:
         # range resolution.
         quantiles = special.ndtri((np.arange(65536) + 0.5) / 65536) * config.range_noise_m
         self._noise_table = quantiles.astype(np.float32)
-        self._no_draws = np.empty(0, dtype=np.uint16)
         self._velocity = np.zeros(6)
         geoms = raycaster.geom_of_geometry
         self._class_of_geometry = semantics.class_id[geoms].astype(np.int16)
@@ -234,12 +234,12 @@ class Lidar:
         position = data.site_xpos[self.site_id].copy()
         rotation = data.site_xmat[self.site_id].reshape(3, 3).copy()
         sweep = self._sweep_axes(data, position, rotation)
-        draws = self._draws() if config.range_noise_m > 0.0 else self._no_draws
+        noise_key = self._noise_key()
         # Each part's points go to the rows of its own rays, then close up (_close_up).
         rows = np.empty(len(self._cast), dtype=POINT_DTYPE)
         if config.backend == "mujoco":
             parts = [(0, len(self._cast))]
-            counts = [self._cast_exact(data, sweep, draws, rows)]
+            counts = [self._cast_exact(data, sweep, noise_key, rows)]
         else:
             parts = self._parts
             counts = [0] * len(parts)
@@ -249,7 +249,7 @@ class Lidar:
                 for index in iter(lambda: next(turns), None):
                     if index >= len(parts):
                         return
-                    counts[index] = self._trace(parts[index], sweep, draws, rows)
+                    counts[index] = self._trace(parts[index], sweep, noise_key, rows)
 
             self.raycaster.map(work, range(self.raycaster.threads))
         points = rows[: _close_up(rows, parts, counts)]
@@ -281,15 +281,15 @@ class Lidar:
 
     def skip(self, data: mujoco.MjData) -> None:
         """A sweep not cast (Simulation.set_demand): draw its noise, as sample would."""
-        if self.config.range_noise_m > 0.0:
-            self._draws()
+        self._noise_key()
 
-    def _draws(self) -> np.ndarray:
-        """One 16-bit noise draw per ray id (uint16 (beams * columns,)). The same stream as
-        `rng.bytes(2 * rays)` (which makes these uint32 and copies them thrice), in half the
-        time."""
-        words = self.rng.integers(0, 1 << 32, size=(self._ray_count + 1) // 2, dtype=np.uint32)
-        return words.view(np.uint16)[: self._ray_count]
+    def _noise_key(self) -> int:
+        """The sweep's noise key (ray_kernels.noise_draw: each ray's draw is a hash of it and
+        the ray id, computed where the ray is cast), one draw of the stream; -1 without range
+        noise (no draw)."""
+        if self.config.range_noise_m <= 0.0:
+            return -1
+        return int(self.rng.integers(0, 1 << 63))
 
     def _sweep_axes(
         self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray
@@ -323,14 +323,14 @@ class Lidar:
         self,
         part: tuple[int, int],
         sweep: ray_kernels.SweepPose,
-        draws: np.ndarray,
+        noise_key: int,
         rows: np.ndarray,
     ) -> int:
         """Cast and measure the cast rays part[0] .. part[1] - 1 (whole columns), and write their
         points from rows[part[0]] on (sweep_kernel.trace_columns); the count of points."""
         engine = self.raycaster.engine
         if not engine.fused:
-            return self._trace_unfused(part, sweep, draws, rows)
+            return self._trace_unfused(part, sweep, noise_key, rows)
         first, last = part
         columns = self._beams.column
         return sweep_kernel.trace_columns(
@@ -340,7 +340,7 @@ class Lidar:
             int(columns[last - 1]) + 1,
             sweep,
             self._beams,
-            draws,
+            noise_key,
             self._range_model,
             self._point_model,
             rows[first:last],
@@ -350,7 +350,7 @@ class Lidar:
         self,
         part: tuple[int, int],
         sweep: ray_kernels.SweepPose,
-        draws: np.ndarray,
+        noise_key: int,
         rows: np.ndarray,
     ) -> int:
         """_trace on an engine without compiled sweep kernels: fill, the exact shapes
@@ -377,7 +377,7 @@ class Lidar:
             buffers.normal[first:last],
         )
         measured = ray_kernels.measure_ranges(
-            buffers, first, last, draws, self._beams.ray_id, self._range_model
+            buffers, first, last, noise_key, self._beams.ray_id, self._range_model
         )
         return self._write(part, rows, measured)
 
@@ -385,7 +385,7 @@ class Lidar:
         self,
         data: mujoco.MjData,
         sweep: ray_kernels.SweepPose,
-        draws: np.ndarray,
+        noise_key: int,
         rows: np.ndarray,
     ) -> int:
         """The sweep through mj_multiRay (one call per column's origin), its points written
@@ -397,7 +397,7 @@ class Lidar:
         buffers.geometry[:] = self.raycaster.geometry_of_geom[hits.geom_id]
         buffers.normal[:] = hits.normal
         measured = ray_kernels.measure_ranges(
-            buffers, 0, count, draws, self._beams.ray_id, self._range_model
+            buffers, 0, count, noise_key, self._beams.ray_id, self._range_model
         )
         return self._write((0, count), rows, measured)
 

@@ -461,31 +461,42 @@ def fill_rays(rays: np.ndarray, first: int, last: int, sweep: SweepPose, beams: 
         rays[k, 5] = c * horizontal[j, 2] + s * up[u, 2]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def noise_draw(key: np.int64, ray_id: np.int64) -> np.int64:
+    """The 16-bit noise draw of ray `ray_id` in the sweep of noise key `key` (>= 0): the top
+    bits of SplitMix64's output at counter key + (ray_id + 1) golden-ratio steps, a hash
+    that any thread computes for any ray, in any order."""
+    z = np.uint64(key) + np.uint64(ray_id + 1) * np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return np.int64((z ^ (z >> np.uint64(31))) >> np.uint64(48))
+
+
 @numba.njit(cache=True, nogil=True)
 def measure_ranges(
     buffers: RayBuffers,
     first: int,
     last: int,
-    draws: np.ndarray,
+    noise_key: np.int64,
     ray_id: np.ndarray,
     ranges: RangeModel,
 ) -> int:
     """Measured range of rays first .. last - 1 (buffers.distance) into buffers.measured (NaN:
     no return); return how many are returns.
 
-    Range: distance + noise[draws[ray_id]] (when draws is not empty; ray_id is each ray's index
-    in the full sweep, which picks its draw), quantised to `resolution` (0: none, half to even),
-    kept inside [min_range, max_range]."""
+    Range: distance + noise[noise_draw(noise_key, ray_id)] (noise_key < 0: no noise; ray_id
+    is each ray's index in the full sweep, which picks its draw), quantised to `resolution`
+    (0: none, half to even), kept inside [min_range, max_range]."""
     distance, measured = buffers.distance, buffers.measured
     noise, resolution = ranges.noise, ranges.resolution
     min_range, max_range = ranges.min_range, ranges.max_range
-    noisy = draws.shape[0] > 0
+    noisy = noise_key >= 0
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
     count = 0
     for k in range(first, last):
         d = distance[k]
         if noisy:
-            d = d + noise[draws[ray_id[k]]]
+            d = d + noise[noise_draw(noise_key, ray_id[k])]
         if resolution > 0:
             d = np.float32(np.rint(d * inverse)) * resolution
         if d >= min_range and d <= max_range:  # also drops misses (inf, nan)

@@ -36,6 +36,7 @@ from husky_sim.sensors.ray_kernels import (
     SweepPose,
     TriangleScene,
     _group_subset,
+    noise_draw,
 )
 
 # Who a ring's nearest hit is (ColumnScratch.who): a plane p is p, a primitive q is
@@ -290,7 +291,7 @@ def trace_columns(
     last_column: int,
     sweep: SweepPose,
     beams: Beams,
-    draws: np.ndarray,
+    noise_key: np.int64,
     ranges: RangeModel,
     model: PointModel,
     out: np.ndarray,
@@ -298,9 +299,9 @@ def trace_columns(
     """Cast columns first_column .. last_column - 1 of a sweep and write the points of their
     cast rays into `out` (POINT_DTYPE, from row 0, in cast order); return their count.
 
-    A ring's range is its distance plus noise[draws[ray_id]] (draws empty: none), quantised
-    and kept within [min_range, max_range] (ray_kernels.measure_ranges); its point as
-    ray_kernels.write_points writes it (labels, intensity, the slope label)."""
+    A ring's range is its distance plus noise[noise_draw(noise_key, ray_id)] (noise_key < 0:
+    none), quantised and kept within [min_range, max_range] (ray_kernels.measure_ranges); its
+    point as ray_kernels.write_points writes it (labels, intensity, the slope label)."""
     planes, plane_geometry = exact.planes, exact.plane_geometry
     rows, rows_geometry = exact.primitives, exact.primitive_geometry
     plane_count = planes.shape[0]
@@ -310,7 +311,7 @@ def trace_columns(
     moving_origin, moving_up = origins.shape[0] > 1, up.shape[0] > 1
     noise, resolution = ranges.noise, ranges.resolution
     min_range, max_range = ranges.min_range, ranges.max_range
-    noisy = draws.shape[0] > 0
+    noisy = noise_key >= 0
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
     local, offset, class_of = model.local, model.offset, model.class_of
     reflectivity, traversable_of, geom_of = model.reflectivity, model.traversable_of, model.geom_of
@@ -373,7 +374,7 @@ def trace_columns(
                 continue
             d = np.float32(best[b])
             if noisy:
-                d = d + noise[draws[ray_id[k]]]
+                d = d + noise[noise_draw(noise_key, ray_id[k])]
             if resolution > 0:
                 d = np.float32(np.rint(d * inverse)) * resolution
             if not (d >= min_range and d <= max_range):
