@@ -10,7 +10,9 @@ boxes (slabs) vectorised, cylinders and capsules one ray at a time (primitives.u
 arithmetic). Only the nearest hit of a ring keeps a normal, found from the hit point at the end
 (the unit form's gradient; for a box, the face whose slab the point lies on). The rays then
 meet the Embree scene (meshes, heightfields) within those hits, in packets of 8
-(husky_sim.sensors.embree), and the returns are measured and written as points.
+(husky_sim.sensors.embree), and the returns are measured and written as points. The helpers
+called per candidate or per point are inlined (numba's inline="always"): a compiled call that
+takes arrays passes each as nine arguments and counts references to it, 14 % of the sweep.
 
 Against nearest_exact on the same rays (tests/test_lidar.py): the same geoms but where two
 surfaces coincide, distances within 1e-6 m (the rays here are exact in float64; there they are
@@ -86,7 +88,7 @@ def _planes(
             who[b] = p if hit else previous
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _quadric_band(
     first: int, last: int, cosines: np.ndarray, sines: np.ndarray, h: tuple, u: tuple,
     o: tuple, best: np.ndarray, who: np.ndarray, code: int,
@@ -111,7 +113,7 @@ def _quadric_band(
         who[b] = code if nearer else previous
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _box_band(
     first: int, last: int, cosines: np.ndarray, sines: np.ndarray, h: tuple, u: tuple,
     o: tuple, best: np.ndarray, who: np.ndarray, code: int,
@@ -136,7 +138,7 @@ def _box_band(
         who[b] = code if nearer else previous
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _ring_band(sines: np.ndarray, low: float, high: float) -> tuple[int, int]:
     """The rings (sines descending with the ring) whose sine lies in [low, high]."""
     lo, hi = 0, sines.shape[0]
@@ -157,7 +159,7 @@ def _ring_band(sines: np.ndarray, low: float, high: float) -> tuple[int, int]:
     return first, lo
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _primitive_normal(rows: np.ndarray, q: int, hit: tuple) -> tuple[float, float, float]:
     """Outward unit normal (world) of sphere, ellipsoid or box q at the world point `hit` on
     its surface: the gradient of its unit form (a box: the face of the largest unit-form
@@ -283,7 +285,7 @@ def _triangles(
                 )  # fmt: skip
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def trace_columns(
     scene: TriangleScene,
     exact: ExactShapes,
