@@ -289,7 +289,7 @@ class Lidar:
         noise (no draw)."""
         if self.config.range_noise_m <= 0.0:
             return -1
-        return int(self.rng.integers(0, 1 << 63))
+        return int(self.rng.integers(0, 1 << 32))
 
     def _sweep_axes(
         self, data: mujoco.MjData, position: np.ndarray, rotation: np.ndarray

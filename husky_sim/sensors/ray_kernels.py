@@ -463,13 +463,14 @@ def fill_rays(rays: np.ndarray, first: int, last: int, sweep: SweepPose, beams: 
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def noise_draw(key: np.int64, ray_id: np.int64) -> np.int64:
-    """The 16-bit noise draw of ray `ray_id` in the sweep of noise key `key` (>= 0): the top
-    bits of SplitMix64's output at counter key + (ray_id + 1) golden-ratio steps, a hash
-    that any thread computes for any ray, in any order."""
-    z = np.uint64(key) + np.uint64(ray_id + 1) * np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return np.int64((z ^ (z >> np.uint64(31))) >> np.uint64(48))
+    """The 16-bit noise draw of ray `ray_id` in the sweep of noise key `key` (0 .. 2**32 - 1):
+    the top bits of a 32-bit integer hash (Wellons' lowbias32) of key + ray_id golden-ratio
+    steps, which any thread computes for any ray, in any order (32-bit products: half the
+    latency of a 64-bit hash)."""
+    x = np.uint32(np.uint32(key) + np.uint32(ray_id) * np.uint32(0x9E3779B9))
+    x = np.uint32((x ^ (x >> np.uint32(16))) * np.uint32(0x7FEB352D))
+    x = np.uint32((x ^ (x >> np.uint32(15))) * np.uint32(0x846CA68B))
+    return np.int64((x ^ (x >> np.uint32(16))) >> np.uint32(16))
 
 
 @numba.njit(cache=True, nogil=True)

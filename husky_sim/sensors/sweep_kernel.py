@@ -325,6 +325,7 @@ def trace_columns(
     who = np.empty(ring_count, dtype=np.int64)
     triangle = np.empty(ring_count, dtype=np.uint32)
     normal = np.empty((ring_count, 3))
+    jitter = np.zeros(ring_count, dtype=np.float32)
     ray = np.empty(6, dtype=np.float32)
     packet, words, valid = embree.aligned_packet()
     primitive_count = rows.shape[0]
@@ -369,6 +370,9 @@ def trace_columns(
                 scene, cast_ring[first:last], origin, h, u, cosines, sines, best, who,
                 triangle, normal, ray, packet, words, valid,
             )  # fmt: skip
+        if noisy:  # the column's draws first, in a loop of independent table loads
+            for i in range(last - first):
+                jitter[i] = noise[noise_draw(noise_key, ray_id[first + i])]
         for k in range(first, last):  # the column's cast rays: measure, write
             b = cast_ring[k]
             hit = who[b]
@@ -376,7 +380,7 @@ def trace_columns(
                 continue
             d = np.float32(best[b])
             if noisy:
-                d = d + noise[noise_draw(noise_key, ray_id[k])]
+                d = d + jitter[k - first]
             if resolution > 0:
                 d = np.float32(np.rint(d * inverse)) * resolution
             if not (d >= min_range and d <= max_range):
