@@ -187,8 +187,10 @@ def test_fan_candidates_keep_every_primitive_a_fan_ray_meets():
         up = np.array([0.0, 0.0, 1.0])
         origin = rng.uniform(-3, 3, 3)
         everything = np.arange(60)
+        table = np.empty((primitives.FAN_FIELDS, 60))
+        primitives.fan_table(rows, everything, 60, table)
         count = primitives.fan_candidates(
-            rows, everything, 60, origin, forward, up, candidates, low, high
+            table, everything, 60, origin, forward, up, candidates, low, high
         )
         for p in range(60):
             for altitude in altitudes:

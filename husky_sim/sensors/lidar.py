@@ -43,8 +43,10 @@ from __future__ import annotations
 import ctypes
 import itertools
 import math
+from collections.abc import Callable
 
 import mujoco
+import numba
 import numpy as np
 from scipy import ndimage, special
 
@@ -181,6 +183,7 @@ class Lidar:
         bounds = np.unique(self._column_start[bounds])
         self._parts = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._beams, self._range_model, self._buffers, self._point_model = self._kernel_inputs()
+        self._kernels: dict[tuple, Callable[..., int]] = {}  # _kernel
 
     def _kernel_inputs(
         self,
@@ -333,7 +336,7 @@ class Lidar:
             return self._trace_unfused(part, sweep, noise_key, rows)
         first, last = part
         columns = self._beams.column
-        return sweep_kernel.trace_columns(
+        return self._kernel(sweep)(
             engine.triangles,
             self.raycaster.exact,
             int(columns[first]),
@@ -345,6 +348,26 @@ class Lidar:
             self._point_model,
             rows[first:last],
         )
+
+    def _kernel(self, sweep: ray_kernels.SweepPose) -> Callable[..., int]:
+        """sweep_kernel.trace_columns compiled for this Lidar's argument types, called without
+        numba's dispatcher: its type check of ten arguments (six named tuples of arrays) takes
+        ~20 us a call, under the GIL, on each part of every sweep. The types are fixed but for
+        the sweep's arrays' dtype and layout, which key the compiled function."""
+        layout = tuple((axes.dtype.str, axes.ndim, axes.flags.c_contiguous) for axes in sweep)
+        kernel = self._kernels.get(layout)
+        if kernel is None:
+            arguments = (
+                self.raycaster.engine.triangles, self.raycaster.exact, 0, 1, sweep,
+                self._beams, 0, self._range_model, self._point_model,
+                np.empty(0, dtype=POINT_DTYPE),
+            )  # fmt: skip
+            compiled = sweep_kernel.trace_columns.compile(
+                tuple(numba.typeof(argument) for argument in arguments)
+            )
+            kernel = compiled if callable(compiled) else sweep_kernel.trace_columns
+            self._kernels[layout] = kernel
+        return kernel
 
     def _trace_unfused(
         self,

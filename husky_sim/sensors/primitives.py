@@ -234,31 +234,57 @@ def unit_hit(
     return t, wx * inverse, wy * inverse, wz * inverse
 
 
+# The fan table (fan_table): per primitive of a group's subset, one column of FAN_FIELDS
+# float64, so that a column's fan meets the whole subset in one loop that compiles to vector
+# code. Its centre, bounding radius + 1 mm, and its support function as weights of a = A n
+# (A: rows of the world-to-unit map, scaled per kind): extent(n) = EXTENT_L2 * |(a0, a1,
+# EXTENT_Z2 * a2)| + EXTENT_L1 * (|a0| + |a1|) + EXTENT_Z1 * |a2| + EXTENT_CONSTANT.
+FAN_CENTRE, FAN_REACH, FAN_A = 0, 3, 4
+EXTENT_L2, EXTENT_Z2, EXTENT_L1, EXTENT_Z1, EXTENT_CONSTANT = 13, 14, 15, 16, 17
+FAN_FIELDS = 18
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def extent(rows: np.ndarray, p: int, nx: float, ny: float, nz: float) -> float:
-    """Half the primitive's width along the unit world direction n (its support function: the
-    largest (x - centre) . n over its points). Trunks and crowns are narrow across a vertical
+def fan_table(rows: np.ndarray, subset: np.ndarray, count: int, table: np.ndarray) -> None:
+    """The fan table (FAN_FIELDS, >= count) of the primitives subset[:count] (rows), in
+    subset order. Half a primitive's width along a unit world direction n is its support
+    function: with m = M n (M the world-to-unit map diag(1 / scale) R^T) and s its size, an
+    ellipsoid's |s^2 m|, a box's sum of s_i^2 |m_i|, a cylinder's r^2 |(m0, m1)| + h^2 |m2|,
+    a capsule's r + h r |m2|, a sphere's r. Trunks and crowns are narrow across a vertical
     fan, far narrower than their bounding spheres (by 5x for a 0.3 m x 3 m trunk)."""
-    m = TO_UNIT  # m = M n, M the world-to-unit map diag(1 / scale) R^T
-    mx = rows[p, m] * nx + rows[p, m + 1] * ny + rows[p, m + 2] * nz
-    my = rows[p, m + 3] * nx + rows[p, m + 4] * ny + rows[p, m + 5] * nz
-    mz = rows[p, m + 6] * nx + rows[p, m + 7] * ny + rows[p, m + 8] * nz
-    kind = int(rows[p, KIND])
-    sx, sy, sz = rows[p, SIZE], rows[p, SIZE + 1], rows[p, SIZE + 2]
-    if kind == SPHERE:
-        return sx
-    if kind == ELLIPSOID:  # |diag(s) R^T n| = |s^2 m|
-        return math.sqrt((sx * sx * mx) ** 2 + (sy * sy * my) ** 2 + (sz * sz * mz) ** 2)
-    if kind == BOX:
-        return sx * sx * abs(mx) + sy * sy * abs(my) + sz * sz * abs(mz)
-    if kind == CYLINDER:  # scale (r, r, h): r |n across the axis| + h |n . axis|
-        return sx * sx * math.sqrt(mx * mx + my * my) + sy * sy * abs(mz)
-    return sx + sy * sx * abs(mz)  # capsule, scale (r, r, r): r + h |n . axis|
+    table[:, :count] = 0.0
+    for i in range(count):
+        p = subset[i]
+        kind = int(rows[p, KIND])
+        sx, sy, sz = rows[p, SIZE], rows[p, SIZE + 1], rows[p, SIZE + 2]
+        table[FAN_CENTRE, i] = rows[p, CENTRE]
+        table[FAN_CENTRE + 1, i] = rows[p, CENTRE + 1]
+        table[FAN_CENTRE + 2, i] = rows[p, CENTRE + 2]
+        table[FAN_REACH, i] = rows[p, BOUND] + 1e-3
+        w0, w1, w2 = 0.0, 0.0, 0.0
+        if kind == ELLIPSOID:
+            w0, w1, w2 = sx * sx, sy * sy, sz * sz
+            table[EXTENT_L2, i], table[EXTENT_Z2, i] = 1.0, 1.0
+        elif kind == BOX:
+            w0, w1, w2 = sx * sx, sy * sy, sz * sz
+            table[EXTENT_L1, i], table[EXTENT_Z1, i] = 1.0, 1.0
+        elif kind == CYLINDER:
+            w0, w1, w2 = sx * sx, sx * sx, sy * sy
+            table[EXTENT_L2, i], table[EXTENT_Z1, i] = 1.0, 1.0
+        elif kind == CAPSULE:
+            w2 = sy * sx
+            table[EXTENT_Z1, i], table[EXTENT_CONSTANT, i] = 1.0, sx
+        else:  # sphere
+            table[EXTENT_CONSTANT, i] = sx
+        for axis in range(3):
+            table[FAN_A + axis, i] = w0 * rows[p, TO_UNIT + axis]
+            table[FAN_A + 3 + axis, i] = w1 * rows[p, TO_UNIT + 3 + axis]
+            table[FAN_A + 6 + axis, i] = w2 * rows[p, TO_UNIT + 6 + axis]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def fan_candidates(
-    rows: np.ndarray,
+    table: np.ndarray,
     subset: np.ndarray,
     subset_count: int,
     origin: np.ndarray,
@@ -268,55 +294,76 @@ def fan_candidates(
     sine_low: np.ndarray,
     sine_high: np.ndarray,
 ) -> int:
-    """The primitives of subset[:subset_count] (group_candidates) that cross the fan
-    {origin + a forward + b up : a >= 0} (unit forward and up, world; the primitive's own extent
-    across the fan's plane, `extent`, and its bounding sphere in front): their indices into
-    candidates (from 0), in subset order, with the sines of
-    the lowest and highest altitude (angle from forward toward up) of a fan ray that can meet
-    that sphere into sine_low, sine_high; their count. Conservative by 1 mm and 1e-4 rad, so
-    that rays a float32 rounding off the fan are kept too."""
+    """The primitives of subset[:subset_count] (group_candidates; `table` their fan_table) that
+    cross the fan {origin + a forward + b up : a >= 0} (unit forward and up, world; the
+    primitive's own extent across the fan's plane, and its bounding sphere in front): their
+    indices into candidates (from 0), in subset order, with the sines of the lowest and highest
+    altitude (angle from forward toward up) of a fan ray that can meet that sphere into
+    sine_low, sine_high; their count. Conservative by 1 mm and 1e-4 rad, so that rays a
+    float32 rounding off the fan are kept too.
+
+    The whole subset in one branch-free loop first (sine_low / sine_high hold the band, or
+    NaN: dropped, or +inf: the disc reaches behind the origin, left to the loop after)."""
     nx = forward[1] * up[2] - forward[2] * up[1]
     ny = forward[2] * up[0] - forward[0] * up[2]
     nz = forward[0] * up[1] - forward[1] * up[0]
     length = math.sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / length, ny / length, nz / length
+    ox, oy, oz = origin[0], origin[1], origin[2]
+    fx, fy, fz, ux, uy, uz = forward[0], forward[1], forward[2], up[0], up[1], up[2]
+    for k in range(subset_count):
+        i = np.uint64(k)  # unsigned: no wraparound test, so the loop vectorises
+        wx = table[FAN_CENTRE, i] - ox
+        wy = table[FAN_CENTRE + 1, i] - oy
+        wz = table[FAN_CENTRE + 2, i] - oz
+        reach = table[FAN_REACH, i]
+        a0 = table[FAN_A, i] * nx + table[FAN_A + 1, i] * ny + table[FAN_A + 2, i] * nz
+        a1 = table[FAN_A + 3, i] * nx + table[FAN_A + 4, i] * ny + table[FAN_A + 5, i] * nz
+        a2 = table[FAN_A + 6, i] * nx + table[FAN_A + 7, i] * ny + table[FAN_A + 8, i] * nz
+        z2 = table[EXTENT_Z2, i] * a2
+        width = (
+            table[EXTENT_L2, i] * math.sqrt(a0 * a0 + a1 * a1 + z2 * z2)
+            + table[EXTENT_L1, i] * (abs(a0) + abs(a1))
+            + table[EXTENT_Z1, i] * abs(a2)
+            + table[EXTENT_CONSTANT, i]
+        )
+        across = abs(wx * nx + wy * ny + wz * nz)
+        x = wx * fx + wy * fy + wz * fz
+        y = wx * ux + wy * uy + wz * uz
+        # The sphere cuts the fan's plane in a disc of radius `disc` about (x, y); in front
+        # of the origin, its angular range in closed form: sin(heading +- half), heading =
+        # atan2(y, x), sin(half) = disc / |(x, y)|; 1e-4 on the sine covers 1e-4 rad.
+        disc = math.sqrt(max(reach * reach - across * across, 0.0)) + 1e-3
+        squared = x * x + y * y
+        leg = math.sqrt(max(squared - disc * disc, 0.0))
+        low = (y * leg - x * disc) / squared - 1e-4
+        high = (y * leg + x * disc) / squared + 1e-4
+        kept = (across <= reach) & (across <= width + 1e-3) & (x >= -reach)
+        front = x > disc
+        sine_low[i] = (low if front else np.inf) if kept else np.nan
+        sine_high[i] = high if front else disc
     count = 0
     for k in range(subset_count):
-        p = subset[k]
-        wx = rows[p, CENTRE] - origin[0]
-        wy = rows[p, CENTRE + 1] - origin[1]
-        wz = rows[p, CENTRE + 2] - origin[2]
-        reach = rows[p, BOUND] + 1e-3
-        across = wx * nx + wy * ny + wz * nz
-        if abs(across) > reach or abs(across) > extent(rows, p, nx, ny, nz) + 1e-3:
+        low, high = sine_low[k], sine_high[k]
+        if low != low:  # NaN: dropped
             continue
-        x = wx * forward[0] + wy * forward[1] + wz * forward[2]
-        if x < -reach:
-            continue
-        y = wx * up[0] + wy * up[1] + wz * up[2]
-        # The sphere cuts the fan's plane in a disc of radius `disc` about (x, y).
-        disc = math.sqrt(reach * reach - across * across) + 1e-3
-        low, high = -2.0, 2.0
-        if x > disc:  # the disc lies in front: its angular range in closed form, no trig
-            # sin(heading +- half), heading = atan2(y, x), sin(half) = disc / |(x, y)|; 1e-4
-            # on the sine covers 1e-4 rad.
-            squared = x * x + y * y
-            leg = math.sqrt(squared - disc * disc)
-            low = (y * leg - x * disc) / squared - 1e-4
-            high = (y * leg + x * disc) / squared + 1e-4
-            candidates[count], sine_low[count], sine_high[count] = p, low, high
-            count += 1
-            continue
-        centre = math.hypot(x, y)
-        if centre > disc:
-            heading, half = math.atan2(y, x), math.asin(disc / centre) + 1e-4
-            if heading - half >= 0.5 * math.pi or heading + half <= -0.5 * math.pi:
-                continue
-            if heading - half > -0.5 * math.pi:
-                low = math.sin(heading - half)
-            if heading + half < 0.5 * math.pi:
-                high = math.sin(heading + half)
-        candidates[count], sine_low[count], sine_high[count] = p, low, high
+        if low == np.inf:  # the disc reaches behind the origin: its range with trigonometry
+            wx = table[FAN_CENTRE, k] - ox
+            wy = table[FAN_CENTRE + 1, k] - oy
+            wz = table[FAN_CENTRE + 2, k] - oz
+            x = wx * fx + wy * fy + wz * fz
+            y = wx * ux + wy * uy + wz * uz
+            disc, centre = high, math.hypot(x, y)
+            low, high = -2.0, 2.0
+            if centre > disc:
+                heading, half = math.atan2(y, x), math.asin(disc / centre) + 1e-4
+                if heading - half >= 0.5 * math.pi or heading + half <= -0.5 * math.pi:
+                    continue
+                if heading - half > -0.5 * math.pi:
+                    low = math.sin(heading - half)
+                if heading + half < 0.5 * math.pi:
+                    high = math.sin(heading + half)
+        candidates[count], sine_low[count], sine_high[count] = subset[k], low, high
         count += 1
     return count
 

@@ -302,6 +302,7 @@ def nearest_exact_fans(
     moving_origin, moving_up = origins.shape[0] > 1, up.shape[0] > 1
     candidates, subset = np.empty(rows.shape[0], np.int64), np.empty(rows.shape[0], np.int64)
     sine_low, sine_high = np.empty(rows.shape[0]), np.empty(rows.shape[0])
+    table = np.empty((primitives.FAN_FIELDS, rows.shape[0]))
     origin, forward, fan_up = np.empty(3), np.empty(3), np.empty(3)
     group_origin, group_normal = np.empty(3), np.empty(3)
     group, subset_count = -1, 0
@@ -316,6 +317,7 @@ def nearest_exact_fans(
             subset_count = _group_subset(
                 rows, sweep, group * _FAN_GROUP, group_origin, group_normal, subset
             )
+            primitives.fan_table(rows, subset, subset_count, table)
         o = j if moving_origin else 0
         u = j if moving_up else 0
         for axis in range(3):
@@ -323,7 +325,7 @@ def nearest_exact_fans(
             forward[axis] = horizontal[j, axis]
             fan_up[axis] = up[u, axis]
         count = primitives.fan_candidates(
-            rows, subset, subset_count, origin, forward, fan_up, candidates, sine_low, sine_high
+            table, subset, subset_count, origin, forward, fan_up, candidates, sine_low, sine_high
         )
         px, py, pz = (
             np.float64(rays[start, 0]),

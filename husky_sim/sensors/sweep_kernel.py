@@ -331,6 +331,7 @@ def trace_columns(
     primitive_count = rows.shape[0]
     candidates, subset = np.empty(primitive_count, np.int64), np.empty(primitive_count, np.int64)
     sine_low, sine_high = np.empty(primitive_count), np.empty(primitive_count)
+    table = np.empty((primitives.FAN_FIELDS, primitive_count))
     fan_origin, fan_forward, fan_up = np.empty(3), np.empty(3), np.empty(3)
     group_origin, group_normal = np.empty(3), np.empty(3)
     group, subset_count, count = -1, 0, 0
@@ -355,10 +356,11 @@ def trace_columns(
                 subset_count = _group_subset(
                     rows, sweep, group * _FAN_GROUP, group_origin, group_normal, subset
                 )
+                primitives.fan_table(rows, subset, subset_count, table)
             for axis in range(3):
                 fan_origin[axis], fan_forward[axis], fan_up[axis] = origin[axis], h[axis], u[axis]
             candidate_count = primitives.fan_candidates(
-                rows, subset, subset_count, fan_origin, fan_forward, fan_up,
+                table, subset, subset_count, fan_origin, fan_forward, fan_up,
                 candidates, sine_low, sine_high,
             )  # fmt: skip
             _primitives(
