@@ -43,6 +43,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 import math
+import threading
 from collections.abc import Callable
 
 import mujoco
@@ -238,24 +239,24 @@ class Lidar:
         rotation = data.site_xmat[self.site_id].reshape(3, 3).copy()
         sweep = self._sweep_axes(data, position, rotation)
         noise_key = self._noise_key()
-        # Each part's points go to the rows of its own rays, then close up (_close_up).
+        # Each part's points go to the rows of its own rays, then close up (_CloseUp).
         rows = np.empty(len(self._cast), dtype=POINT_DTYPE)
         if config.backend == "mujoco":
-            parts = [(0, len(self._cast))]
-            counts = [self._cast_exact(data, sweep, noise_key, rows)]
+            close_up = _CloseUp(rows, [(0, len(self._cast))])
+            close_up.done(0, self._cast_exact(data, sweep, noise_key, rows))
         else:
             parts = self._parts
-            counts = [0] * len(parts)
+            close_up = _CloseUp(rows, parts)
             turns = itertools.count()  # next() is atomic under the GIL
 
             def work(_: int) -> None:
                 for index in iter(lambda: next(turns), None):
                     if index >= len(parts):
                         return
-                    counts[index] = self._trace(parts[index], sweep, noise_key, rows)
+                    close_up.done(index, self._trace(parts[index], sweep, noise_key, rows))
 
             self.raycaster.map(work, range(self.raycaster.threads))
-        points = rows[: _close_up(rows, parts, counts)]
+        points = rows[: close_up.total()]
         if self.tall_grass:
             points = self.tall_grass.redraw(
                 points, position, rotation, self.rng, config.min_range_m
@@ -436,17 +437,41 @@ class Lidar:
         return written
 
 
-def _close_up(rows: np.ndarray, parts: list[tuple[int, int]], counts: list[int]) -> int:
-    """Move the counts[i] rows from parts[i][0] of each part down behind those of the parts
-    before it (memmove: the blocks may overlap); return the total."""
-    end = 0
-    size = rows.itemsize
-    for (first, _), count in zip(parts, counts, strict=True):
-        if first != end and count:
-            base = rows.ctypes.data
-            ctypes.memmove(base + end * size, base + first * size, count * size)
-        end += count
-    return end
+class _CloseUp:
+    """The points of a sweep's parts closed up behind each other in `rows` as the parts are
+    done: part i's counts[i] rows, written from parts[i][0], move down behind those of the
+    parts before it as soon as all of these are done (by the thread that finished the last of
+    them; memmove, the GIL released), so that little is left to move when the sweep is cast.
+    A part's rows never move onto those of a part not yet closed up (they lie below its
+    first row)."""
+
+    def __init__(self, rows: np.ndarray, parts: list[tuple[int, int]]) -> None:
+        self._rows, self._parts = rows, parts
+        self._counts: list[int | None] = [None] * len(parts)
+        self._closed = 0  # parts closed up
+        self._end = 0  # rows closed up
+        self._lock = threading.Lock()
+
+    def done(self, index: int, count: int) -> None:
+        """Part `index` wrote `count` rows; close up what can be."""
+        with self._lock:
+            self._counts[index] = count
+            size, base = self._rows.itemsize, self._rows.ctypes.data
+            while self._closed < len(self._parts):
+                written = self._counts[self._closed]
+                if written is None:
+                    return
+                first = self._parts[self._closed][0]
+                if first != self._end and written:
+                    ctypes.memmove(base + self._end * size, base + first * size, written * size)
+                self._end += written
+                self._closed += 1
+
+    def total(self) -> int:
+        """The rows closed up (all of them, once every part is done)."""
+        if self._closed != len(self._parts):
+            raise RuntimeError(f"{len(self._parts) - self._closed} parts of the sweep not done")
+        return self._end
 
 
 def _terrain_slope_table(
