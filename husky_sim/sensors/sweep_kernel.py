@@ -6,9 +6,10 @@ its rings that the compiler turns into vector code (no branches, only selects): 
 (its distance along the ring's ray from two dot products per column), then each primitive whose
 bounding sphere crosses the column's fan (primitives.fan_candidates, as for the unfused path)
 over the band of rings that can meet it: spheres and ellipsoids (a quadratic in the unit form),
-boxes (slabs) vectorised, cylinders and capsules one ray at a time (primitives.unit_hit's
-arithmetic). Only the nearest hit of a ring keeps a normal, found from the hit point at the end
-(the unit form's gradient; for a box, the face whose slab the point lies on). The rays then
+boxes (slabs) and cylinders (a quadratic cut by a slab) vectorised, capsules one ray at a time
+(primitives.unit_hit's arithmetic). Only the nearest hit of a ring keeps a normal, found from
+the hit point at the end (the unit form's gradient; for a box, the face whose slab the point
+lies on; for a cylinder, its cap or its side). The rays then
 meet the Embree scene (meshes, heightfields) within those hits, in packets of 8
 (husky_sim.sensors.embree), and the returns are measured and written as points. The helpers
 called per candidate or per point are inlined (numba's inline="always"): a compiled call that
@@ -139,6 +140,37 @@ def _box_band(
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _cylinder_band(
+    first: int, last: int, cosines: np.ndarray, sines: np.ndarray, h: tuple, u: tuple,
+    o: tuple, best: np.ndarray, who: np.ndarray, code: int,
+) -> None:  # fmt: skip
+    """Rings first .. last - 1 against the unit cylinder x^2 + y^2 <= 1, |z| <= 1: the ray's
+    interval inside the infinite cylinder (a quadratic; a ray along the axis is inside it
+    everywhere or nowhere) cut by the slab |z| <= 1, as for a box."""
+    constant = o[0] * o[0] + o[1] * o[1] - 1.0
+    for i in range(last - first):
+        b = np.uint64(first + i)
+        c, s = np.float64(cosines[b]), np.float64(sines[b])
+        dx, dy, dz = c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
+        a = dx * dx + dy * dy
+        half_b = o[0] * dx + o[1] * dy
+        root = math.sqrt(half_b * half_b - a * constant)  # NaN: a miss
+        along_axis = a == 0.0
+        side_near = -np.inf if along_axis else (-half_b - root) / a
+        side_far = np.inf if along_axis else (-half_b + root) / a
+        outside = along_axis & (constant > 0.0)
+        z0, z1 = (-1.0 - o[2]) / dz, (1.0 - o[2]) / dz
+        near = max(side_near, min(z0, z1))
+        far = min(side_far, max(z0, z1))
+        t = near if near >= 0.0 else far
+        t = t if (near <= far) & (t >= 0.0) & ~outside else np.inf
+        old, previous = best[b], who[b]
+        nearer = t < old
+        best[b] = t if nearer else old
+        who[b] = code if nearer else previous
+
+
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _ring_band(sines: np.ndarray, low: float, high: float) -> tuple[int, int]:
     """The rings (sines descending with the ring) whose sine lies in [low, high]."""
     lo, hi = 0, sines.shape[0]
@@ -161,14 +193,21 @@ def _ring_band(sines: np.ndarray, low: float, high: float) -> tuple[int, int]:
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _primitive_normal(rows: np.ndarray, q: int, hit: tuple) -> tuple[float, float, float]:
-    """Outward unit normal (world) of sphere, ellipsoid or box q at the world point `hit` on
-    its surface: the gradient of its unit form (a box: the face of the largest unit-form
-    coordinate), through the transpose of the world-to-unit map."""
+    """Outward unit normal (world) of sphere, ellipsoid, cylinder or box q at the world point
+    `hit` on its surface: the gradient of its unit form (a box: the face of the largest
+    unit-form coordinate; a cylinder: its cap or its side, whichever the point is nearer in
+    unit form), through the transpose of the world-to-unit map."""
     cx, cy, cz = hit[0] - rows[q, 1], hit[1] - rows[q, 2], hit[2] - rows[q, 3]
     gx = rows[q, 4] * cx + rows[q, 5] * cy + rows[q, 6] * cz
     gy = rows[q, 7] * cx + rows[q, 8] * cy + rows[q, 9] * cz
     gz = rows[q, 10] * cx + rows[q, 11] * cy + rows[q, 12] * cz
-    if int(rows[q, 0]) == primitives.BOX:
+    kind = int(rows[q, 0])
+    if kind == primitives.CYLINDER:  # a cap where |z| is the larger, else the side
+        if abs(gz) >= math.sqrt(gx * gx + gy * gy):
+            gx, gy, gz = 0.0, 0.0, math.copysign(1.0, gz)
+        else:
+            gz = 0.0
+    elif kind == primitives.BOX:
         if abs(gx) >= abs(gy) and abs(gx) >= abs(gz):
             gx, gy, gz = math.copysign(1.0, gx), 0.0, 0.0
         elif abs(gy) >= abs(gz):
@@ -200,7 +239,7 @@ def _primitives(
     normal: np.ndarray,
 ) -> None:
     """The column's candidate primitives (candidates[:count], with their bands of sines) over
-    their bands of rings: nearer hits into best / who; cylinders and capsules also write their
+    their bands of rings: nearer hits into best / who; capsules also write their
     normal (the others' are found from the hit point, _primitive_normal)."""
     for c in range(count):
         q = candidates[c]
@@ -224,7 +263,9 @@ def _primitives(
             _quadric_band(first, last, cosines, sines, unit_h, unit_u, o, best, who, code)
         elif kind == primitives.BOX:
             _box_band(first, last, cosines, sines, unit_h, unit_u, o, best, who, code)
-        else:  # cylinders, capsules: one ray at a time, world directions
+        elif kind == primitives.CYLINDER:
+            _cylinder_band(first, last, cosines, sines, unit_h, unit_u, o, best, who, code)
+        else:  # capsules: one ray at a time, world directions
             for b in range(first, last):
                 cb, sb = np.float64(cosines[b]), np.float64(sines[b])
                 t, nx, ny, nz = primitives.unit_hit(
@@ -399,7 +440,7 @@ def trace_columns(
                 q = hit - plane_count
                 g = rows_geometry[q]
                 kind = int(rows[q, 0])
-                if kind == primitives.SPHERE or kind == primitives.ELLIPSOID or kind == BOX:
+                if kind != primitives.CAPSULE:  # capsules wrote their normal
                     t = best[b]
                     point_at = (origin[0] + t * dx, origin[1] + t * dy, origin[2] + t * dz)
                     nx, ny, nz = _primitive_normal(rows, q, point_at)
