@@ -369,27 +369,49 @@ def fan_candidates(
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def sphere_table(rows: np.ndarray) -> np.ndarray:
+    """The primitives' bounding spheres, float64 (4, Q): centre x, y, z and radius, a row each
+    (group_candidates reads them in one vector loop)."""
+    spheres = np.empty((4, rows.shape[0]))
+    for p in range(rows.shape[0]):
+        for axis in range(3):
+            spheres[axis, p] = rows[p, CENTRE + axis]
+        spheres[3, p] = rows[p, BOUND]
+    return spheres
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def group_candidates(
-    rows: np.ndarray,
+    spheres: np.ndarray,
     origin: np.ndarray,
     plane_normal: np.ndarray,
     normal_spread: float,
     origin_spread: float,
     subset: np.ndarray,
+    clearance: np.ndarray,
 ) -> int:
     """The primitives (indices into subset, ascending; their count) that fan_candidates may keep
     for any of a group of neighbouring fans: fans whose origins lie within origin_spread (m) of
     `origin` and whose plane normals within normal_spread (|n - plane_normal|) of the unit
-    plane_normal, world. A primitive is dropped only when its bounding sphere clears every such
-    plane (|w . n| >= |w . plane_normal| - |w| normal_spread - origin_spread)."""
+    plane_normal, world. A primitive is dropped only when its bounding sphere (spheres:
+    sphere_table) clears every such plane (|w . n| >= |w . plane_normal| - |w| normal_spread -
+    origin_spread); clearance: scratch (>= Q,), filled in one vector loop first."""
+    ox, oy, oz = origin[0], origin[1], origin[2]
+    nx, ny, nz = plane_normal[0], plane_normal[1], plane_normal[2]
+    for k in range(spheres.shape[1]):
+        p = np.uint64(k)  # unsigned: no wraparound test, so the loop vectorises
+        wx, wy, wz = spheres[0, p] - ox, spheres[1, p] - oy, spheres[2, p] - oz
+        across = abs(wx * nx + wy * ny + wz * nz)
+        clearance[p] = (
+            across
+            - math.sqrt(wx * wx + wy * wy + wz * wz) * normal_spread
+            - origin_spread
+            - spheres[3, p]
+            - 2e-3
+        )
     count = 0
-    for p in range(rows.shape[0]):
-        wx = rows[p, CENTRE] - origin[0]
-        wy = rows[p, CENTRE + 1] - origin[1]
-        wz = rows[p, CENTRE + 2] - origin[2]
-        across = abs(wx * plane_normal[0] + wy * plane_normal[1] + wz * plane_normal[2])
-        clear = across - math.sqrt(wx * wx + wy * wy + wz * wz) * normal_spread - origin_spread
-        if clear > rows[p, BOUND] + 2e-3:
+    for p in range(spheres.shape[1]):
+        if clearance[p] > 0.0:
             continue
         subset[count] = p
         count += 1

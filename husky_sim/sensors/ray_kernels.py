@@ -223,15 +223,17 @@ def nearest_exact(
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _group_subset(
-    rows: np.ndarray,
+    spheres: np.ndarray,
     sweep: SweepPose,
     first_column: int,
     origin: np.ndarray,
     plane_normal: np.ndarray,
     subset: np.ndarray,
+    clearance: np.ndarray,
 ) -> int:
     """primitives.group_candidates for the fans of columns first_column ..
-    first_column + _FAN_GROUP - 1 of a sweep (origin, plane_normal: scratch (3,))."""
+    first_column + _FAN_GROUP - 1 of a sweep (spheres: primitives.sphere_table; origin,
+    plane_normal: scratch (3,); clearance: scratch (Q,))."""
     origins, horizontal, up = sweep.origins, sweep.horizontal, sweep.up
     last_column = min(first_column + _FAN_GROUP, horizontal.shape[0])
     normal_spread, origin_spread = 0.0, 0.0
@@ -267,12 +269,13 @@ def _group_subset(
         )
         origin_spread = max(origin_spread, moved)
     return primitives.group_candidates(
-        rows,
+        spheres,
         origin,
         plane_normal,
         normal_spread * (1.0 + 1e-6) + 1e-9,
         origin_spread + 1e-6,
         subset,
+        clearance,
     )
 
 
@@ -303,6 +306,7 @@ def nearest_exact_fans(
     candidates, subset = np.empty(rows.shape[0], np.int64), np.empty(rows.shape[0], np.int64)
     sine_low, sine_high = np.empty(rows.shape[0]), np.empty(rows.shape[0])
     table = np.empty((primitives.FAN_FIELDS, rows.shape[0]))
+    spheres, clearance = primitives.sphere_table(rows), np.empty(rows.shape[0])
     origin, forward, fan_up = np.empty(3), np.empty(3), np.empty(3)
     group_origin, group_normal = np.empty(3), np.empty(3)
     group, subset_count = -1, 0
@@ -315,7 +319,7 @@ def nearest_exact_fans(
         if j // _FAN_GROUP != group:  # a new group of columns: the primitives near its fans
             group = j // _FAN_GROUP
             subset_count = _group_subset(
-                rows, sweep, group * _FAN_GROUP, group_origin, group_normal, subset
+                spheres, sweep, group * _FAN_GROUP, group_origin, group_normal, subset, clearance
             )
             primitives.fan_table(rows, subset, subset_count, table)
         o = j if moving_origin else 0

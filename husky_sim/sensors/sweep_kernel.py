@@ -373,6 +373,7 @@ def trace_columns(
     candidates, subset = np.empty(primitive_count, np.int64), np.empty(primitive_count, np.int64)
     sine_low, sine_high = np.empty(primitive_count), np.empty(primitive_count)
     table = np.empty((primitives.FAN_FIELDS, primitive_count))
+    spheres, clearance = primitives.sphere_table(rows), np.empty(primitive_count)
     fan_origin, fan_forward, fan_up = np.empty(3), np.empty(3), np.empty(3)
     group_origin, group_normal = np.empty(3), np.empty(3)
     group, subset_count, count = -1, 0, 0
@@ -395,8 +396,9 @@ def trace_columns(
             if j // _FAN_GROUP != group:  # a new group of columns: the primitives near its fans
                 group = j // _FAN_GROUP
                 subset_count = _group_subset(
-                    rows, sweep, group * _FAN_GROUP, group_origin, group_normal, subset
-                )
+                    spheres, sweep, group * _FAN_GROUP, group_origin, group_normal, subset,
+                    clearance,
+                )  # fmt: skip
                 primitives.fan_table(rows, subset, subset_count, table)
             for axis in range(3):
                 fan_origin[axis], fan_forward[axis], fan_up[axis] = origin[axis], h[axis], u[axis]
