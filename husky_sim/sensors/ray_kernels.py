@@ -514,6 +514,30 @@ def measure_ranges(
     return count
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def slope_flat(
+    g: np.uint32,
+    upward: float,
+    hit_x: float,
+    hit_y: float,
+    terrain_geometry: np.uint32,
+    terrain_flat: np.ndarray,
+    terrain_grid: np.ndarray,
+    min_slope_cosine: np.float32,
+) -> bool:
+    """Whether a hit on geometry g at world (hit_x, hit_y), whose normal turned toward the
+    sensor has the vertical component `upward`, is level enough to drive on (PointModel's
+    terrain fields): on the heightfield's top surface (its sides: within 80 deg of vertical)
+    the smoothed slope table at the nearest node, elsewhere the normal within the limit."""
+    if g == terrain_geometry and upward > 0.17:
+        column_f = (hit_x - terrain_grid[0]) * terrain_grid[2]
+        row_f = (hit_y - terrain_grid[1]) * terrain_grid[3]
+        node_row = min(max(int(np.rint(row_f)), 0), terrain_flat.shape[0] - 1)
+        node_column = min(max(int(np.rint(column_f)), 0), terrain_flat.shape[1] - 1)
+        return terrain_flat[node_row, node_column] != 0
+    return g != terrain_geometry and upward >= min_slope_cosine
+
+
 @numba.njit(cache=True, nogil=True)
 def write_points(
     out: np.ndarray,
@@ -560,14 +584,10 @@ def write_points(
         point.t = offset[i]
         point.intensity = reflectivity[label] * abs(along)
         point.label = label
-        if g == terrain_geometry and upward > 0.17:  # the top surface (sides: within 80 deg)
-            column_f = (rays[i, 0] + distance[i] * rays[i, 3] - terrain_grid[0]) * terrain_grid[2]
-            row_f = (rays[i, 1] + distance[i] * rays[i, 4] - terrain_grid[1]) * terrain_grid[3]
-            node_row = min(max(int(np.rint(row_f)), 0), terrain_flat.shape[0] - 1)
-            node_column = min(max(int(np.rint(column_f)), 0), terrain_flat.shape[1] - 1)
-            flat = terrain_flat[node_row, node_column] != 0
-        else:
-            flat = g != terrain_geometry and upward >= min_slope_cosine
+        hit_x, hit_y = rays[i, 0] + distance[i] * rays[i, 3], rays[i, 1] + distance[i] * rays[i, 4]
+        flat = slope_flat(
+            g, upward, hit_x, hit_y, terrain_geometry, terrain_flat, terrain_grid, min_slope_cosine
+        )
         point.traversable = traversable_of[g] and flat
         point.geom = geom_of[g]
         count += 1

@@ -40,6 +40,7 @@ from husky_sim.sensors.ray_kernels import (
     TriangleScene,
     _group_subset,
     noise_draw,
+    slope_flat,
 )
 
 # Who a ring's nearest hit is (ColumnScratch.who): a plane p is p, a primitive q is
@@ -461,15 +462,11 @@ def trace_columns(
             point.t = offset[k]
             point.intensity = reflectivity[label] * abs(along)
             point.label = label
-            if g == terrain_geometry and upward > 0.17:  # the top surface (sides: within 80 deg)
-                t = best[b]
-                column_f = (origin[0] + t * dx - terrain_grid[0]) * terrain_grid[2]
-                row_f = (origin[1] + t * dy - terrain_grid[1]) * terrain_grid[3]
-                node_row = min(max(int(np.rint(row_f)), 0), terrain_flat.shape[0] - 1)
-                node_column = min(max(int(np.rint(column_f)), 0), terrain_flat.shape[1] - 1)
-                flat = terrain_flat[node_row, node_column] != 0
-            else:
-                flat = g != terrain_geometry and upward >= min_slope_cosine
+            t = best[b]
+            flat = slope_flat(
+                g, upward, origin[0] + t * dx, origin[1] + t * dy,
+                terrain_geometry, terrain_flat, terrain_grid, min_slope_cosine,
+            )  # fmt: skip
             point.traversable = traversable_of[g] and flat
             point.geom = geom_of[g]
             count += 1
