@@ -106,8 +106,9 @@ def _quadric_band(
         a = dx * dx + dy * dy + dz * dz
         half_b = o[0] * dx + o[1] * dy + o[2] * dz
         root = math.sqrt(half_b * half_b - a * constant)  # NaN: a miss, never nearer
-        near = (-half_b - root) / a
-        t = near if near >= 0.0 else (-half_b + root) / a
+        inverse = 1.0 / a  # one division: the divider is the loops' scarcest unit
+        near = (-half_b - root) * inverse
+        t = near if near >= 0.0 else (-half_b + root) * inverse
         t = t if t >= 0.0 else np.inf
         old, previous = best[b], who[b]
         nearer = t < old
@@ -127,9 +128,10 @@ def _box_band(
         b = np.uint64(first + i)
         c, s = np.float64(cosines[b]), np.float64(sines[b])
         dx, dy, dz = c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
-        x0, x1 = (-1.0 - o[0]) / dx, (1.0 - o[0]) / dx
-        y0, y1 = (-1.0 - o[1]) / dy, (1.0 - o[1]) / dy
-        z0, z1 = (-1.0 - o[2]) / dz, (1.0 - o[2]) / dz
+        ix, iy, iz = 1.0 / dx, 1.0 / dy, 1.0 / dz
+        x0, x1 = (-1.0 - o[0]) * ix, (1.0 - o[0]) * ix
+        y0, y1 = (-1.0 - o[1]) * iy, (1.0 - o[1]) * iy
+        z0, z1 = (-1.0 - o[2]) * iz, (1.0 - o[2]) * iz
         near = max(max(min(x0, x1), min(y0, y1)), min(z0, z1))
         far = min(min(max(x0, x1), max(y0, y1)), max(z0, z1))
         t = near if near >= 0.0 else far
@@ -157,10 +159,12 @@ def _cylinder_band(
         half_b = o[0] * dx + o[1] * dy
         root = math.sqrt(half_b * half_b - a * constant)  # NaN: a miss
         along_axis = a == 0.0
-        side_near = -np.inf if along_axis else (-half_b - root) / a
-        side_far = np.inf if along_axis else (-half_b + root) / a
+        inverse = 1.0 / a
+        side_near = -np.inf if along_axis else (-half_b - root) * inverse
+        side_far = np.inf if along_axis else (-half_b + root) * inverse
         outside = along_axis & (constant > 0.0)
-        z0, z1 = (-1.0 - o[2]) / dz, (1.0 - o[2]) / dz
+        iz = 1.0 / dz
+        z0, z1 = (-1.0 - o[2]) * iz, (1.0 - o[2]) * iz
         near = max(side_near, min(z0, z1))
         far = min(side_far, max(z0, z1))
         t = near if near >= 0.0 else far
