@@ -218,8 +218,8 @@ class Lidar:
         )
         terrain_geometry, terrain_flat, terrain_grid = self._terrain
         point_model = ray_kernels.PointModel(
-            local=np.ascontiguousarray(self.local_directions[:, ray]),
-            offset=self.column_offsets_s[ray % columns],
+            column_axes=np.ascontiguousarray(self._column_axes),
+            column_offset=self.column_offsets_s,
             class_of=self._class_of_geometry,
             traversable_of=self._traversable_of_geometry,
             geom_of=self.raycaster.geom_of_geometry,

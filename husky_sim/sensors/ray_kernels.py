@@ -103,8 +103,10 @@ class PointModel(NamedTuple):
     """What write_points needs beyond the rays: per cast ray fields, per geometry labels and
     the terrain slope table (lidar._terrain_slope_table)."""
 
-    local: np.ndarray  # float32 (3, K): sensor-frame unit direction of each cast ray
-    offset: np.ndarray  # float32 (K,) s: the column's firing time from the sweep start
+    # A ray's sensor-frame unit direction is float32(cos(alt) * column_axes[column]) across
+    # and sin(alt) up (Lidar.local_directions): per column and ring, not read per ray.
+    column_axes: np.ndarray  # float64 (columns, 2): cos, sin of each column's azimuth
+    column_offset: np.ndarray  # float32 (columns,) s: the column's firing time in the sweep
     class_of: np.ndarray  # int16 per geometry id: semantic class
     traversable_of: np.ndarray  # bool per geometry id
     geom_of: np.ndarray  # int32 per geometry id: MuJoCo geom id
@@ -556,12 +558,13 @@ def write_points(
     # Fields read once, outside the loop: each read of an array field is a reference count.
     measured, distance, geometry = buffers.measured, buffers.distance, buffers.geometry
     normal, rays, ring, column = buffers.normal, buffers.rays, beams.ring, beams.column
-    local, offset, class_of, reflectivity = (
-        model.local,
-        model.offset,
+    axes, offset, class_of, reflectivity = (
+        model.column_axes,
+        model.column_offset,
         model.class_of,
         model.reflectivity,
     )
+    cosines, sines = beams.cos_altitude, beams.sin_altitude
     traversable_of, geom_of = model.traversable_of, model.geom_of
     min_slope_cosine, terrain_geometry = model.min_slope_cosine, model.terrain_geometry
     terrain_flat, terrain_grid = model.terrain_flat, model.terrain_grid
@@ -574,14 +577,16 @@ def write_points(
         along = normal[i, 0] * rays[i, 3] + normal[i, 1] * rays[i, 4] + normal[i, 2] * rays[i, 5]
         upward = normal[i, 2] if along <= 0 else -normal[i, 2]
         label = class_of[g]
+        b, j = ring[i], column[i]
+        across = np.float64(cosines[b])
         point = out[count]
-        point.x = d * local[0, i]
-        point.y = d * local[1, i]
-        point.z = d * local[2, i]
+        point.x = d * np.float32(across * axes[j, 0])
+        point.y = d * np.float32(across * axes[j, 1])
+        point.z = d * sines[b]
         point.range = d
-        point.ring = ring[i]
-        point.column = column[i]
-        point.t = offset[i]
+        point.ring = b
+        point.column = j
+        point.t = offset[j]
         point.intensity = reflectivity[label] * abs(along)
         point.label = label
         hit_x, hit_y = rays[i, 0] + distance[i] * rays[i, 3], rays[i, 1] + distance[i] * rays[i, 4]

@@ -354,14 +354,15 @@ def trace_columns(
     rows, rows_geometry = exact.primitives, exact.primitive_geometry
     plane_count = planes.shape[0]
     cosines, sines = beams.cos_altitude, beams.sin_altitude
-    column_start, cast_ring, ray_id = beams.column_start, beams.ring, beams.ray_id
+    column_start, cast_ring = beams.column_start, beams.ring
     origins, horizontal, up = sweep.origins, sweep.horizontal, sweep.up
     moving_origin, moving_up = origins.shape[0] > 1, up.shape[0] > 1
     noise, resolution = ranges.noise, ranges.resolution
     min_range, max_range = ranges.min_range, ranges.max_range
     noisy = noise_key >= 0
     inverse = np.float32(1.0) / resolution if resolution > 0 else np.float32(0.0)
-    local, offset, class_of = model.local, model.offset, model.class_of
+    axes, offset, class_of = model.column_axes, model.column_offset, model.class_of
+    column_count = axes.shape[0]
     reflectivity, traversable_of, geom_of = model.reflectivity, model.traversable_of, model.geom_of
     min_slope_cosine, terrain_geometry = model.min_slope_cosine, model.terrain_geometry
     terrain_flat, terrain_grid = model.terrain_flat, model.terrain_grid
@@ -422,7 +423,9 @@ def trace_columns(
             )  # fmt: skip
         if noisy:  # the column's draws first, in a loop of independent table loads
             for i in range(last - first):
-                jitter[i] = noise[noise_draw(noise_key, ray_id[first + i])]
+                ray_id = np.int64(cast_ring[first + i]) * column_count + j  # ring-major
+                jitter[i] = noise[noise_draw(noise_key, ray_id)]
+        column_time = offset[j]
         for k in range(first, last):  # the column's cast rays: measure, write
             b = cast_ring[k]
             hit = who[b]
@@ -457,13 +460,13 @@ def trace_columns(
             upward = nz if along <= 0 else -nz
             label = class_of[g]
             point = out[count]
-            point.x = d * local[0, k]
-            point.y = d * local[1, k]
-            point.z = d * local[2, k]
+            point.x = d * np.float32(c * axes[j, 0])
+            point.y = d * np.float32(c * axes[j, 1])
+            point.z = d * sines[b]
             point.range = d
             point.ring = b
             point.column = j
-            point.t = offset[k]
+            point.t = column_time
             point.intensity = reflectivity[label] * abs(along)
             point.label = label
             t = best[b]
