@@ -132,7 +132,7 @@ class Lidar:
         # kinematics pass (mj_step / mj_forward / mj_kinematics).
         apply_mount(model, config)
         self.period_s = 1.0 / config.rate_hz
-        columns, beams = config.columns, config.beams
+        columns = config.columns
         self.altitudes = config.altitudes()  # (beams,) rad, ring 0 highest
         self.azimuths = -2.0 * np.pi * np.arange(columns) / columns  # (columns,) rad
         self._cos_altitude = np.cos(self.altitudes).astype(np.float32)
@@ -168,7 +168,6 @@ class Lidar:
         self.tall_grass = TallGrass(
             model, semantics, config.grass_extinction_per_m, _REFLECTIVITY["tall_grass"]
         )
-        self._ray_count = columns * beams
         # The rays cast: not blocked by the robot, column by column (firing order; Embree is
         # 5 % faster on it than ring by ring). Ray ids stay ring-major.
         ray = np.flatnonzero(~self.self_occluded)
@@ -192,7 +191,7 @@ class Lidar:
         ray_kernels.Beams, ray_kernels.RangeModel, ray_kernels.RayBuffers, ray_kernels.PointModel
     ]:
         """The kernels' fixed inputs (ray_kernels): fill_rays' beam layout, measure_ranges'
-        range model, the per cast ray buffers, and write_points' per-ray fields, labels and
+        range model, the per cast ray buffers, and write_points' per-column fields, labels and
         slope table."""
         config, ray, columns = self.config, self._cast, self.config.columns
         beams = ray_kernels.Beams(

@@ -100,7 +100,7 @@ class RayBuffers(NamedTuple):
 
 
 class PointModel(NamedTuple):
-    """What write_points needs beyond the rays: per cast ray fields, per geometry labels and
+    """What write_points needs beyond the rays: per column fields, per geometry labels and
     the terrain slope table (lidar._terrain_slope_table)."""
 
     # A ray's sensor-frame unit direction is float32(cos(alt) * column_axes[column]) across

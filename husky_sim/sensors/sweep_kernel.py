@@ -90,6 +90,20 @@ def _planes(
             who[b] = p if hit else previous
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _ring_ray(c: float, s: float, h: tuple, u: tuple) -> tuple[float, float, float]:
+    """The direction cos(alt) h + sin(alt) u of a column's ring (c, s: its cosine and sine)."""
+    return c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _nearer(t: float, old: float, previous: int, code: int) -> tuple[float, int]:
+    """(best, who) of a ring after a hit at t by `code`, from (old, previous): a select, no
+    branch, so that the band loops compile to vector code."""
+    nearer = t < old
+    return (t if nearer else old), (code if nearer else previous)
+
+
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _quadric_band(
     first: int, last: int, cosines: np.ndarray, sines: np.ndarray, h: tuple, u: tuple,
@@ -101,8 +115,7 @@ def _quadric_band(
     constant = o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - 1.0
     for i in range(last - first):
         b = np.uint64(first + i)  # unsigned: no wraparound test, so the loop vectorises
-        c, s = np.float64(cosines[b]), np.float64(sines[b])
-        dx, dy, dz = c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
+        dx, dy, dz = _ring_ray(np.float64(cosines[b]), np.float64(sines[b]), h, u)
         a = dx * dx + dy * dy + dz * dz
         half_b = o[0] * dx + o[1] * dy + o[2] * dz
         root = math.sqrt(half_b * half_b - a * constant)  # NaN: a miss, never nearer
@@ -110,10 +123,7 @@ def _quadric_band(
         near = (-half_b - root) * inverse
         t = near if near >= 0.0 else (-half_b + root) * inverse
         t = t if t >= 0.0 else np.inf
-        old, previous = best[b], who[b]
-        nearer = t < old
-        best[b] = t if nearer else old
-        who[b] = code if nearer else previous
+        best[b], who[b] = _nearer(t, best[b], who[b], code)
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -126,8 +136,7 @@ def _box_band(
     origin is)."""
     for i in range(last - first):
         b = np.uint64(first + i)
-        c, s = np.float64(cosines[b]), np.float64(sines[b])
-        dx, dy, dz = c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
+        dx, dy, dz = _ring_ray(np.float64(cosines[b]), np.float64(sines[b]), h, u)
         ix, iy, iz = 1.0 / dx, 1.0 / dy, 1.0 / dz
         x0, x1 = (-1.0 - o[0]) * ix, (1.0 - o[0]) * ix
         y0, y1 = (-1.0 - o[1]) * iy, (1.0 - o[1]) * iy
@@ -136,10 +145,7 @@ def _box_band(
         far = min(min(max(x0, x1), max(y0, y1)), max(z0, z1))
         t = near if near >= 0.0 else far
         t = t if (near <= far) & (t >= 0.0) else np.inf
-        old, previous = best[b], who[b]
-        nearer = t < old
-        best[b] = t if nearer else old
-        who[b] = code if nearer else previous
+        best[b], who[b] = _nearer(t, best[b], who[b], code)
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -153,8 +159,7 @@ def _cylinder_band(
     constant = o[0] * o[0] + o[1] * o[1] - 1.0
     for i in range(last - first):
         b = np.uint64(first + i)
-        c, s = np.float64(cosines[b]), np.float64(sines[b])
-        dx, dy, dz = c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
+        dx, dy, dz = _ring_ray(np.float64(cosines[b]), np.float64(sines[b]), h, u)
         a = dx * dx + dy * dy
         half_b = o[0] * dx + o[1] * dy
         root = math.sqrt(half_b * half_b - a * constant)  # NaN: a miss
@@ -169,10 +174,7 @@ def _cylinder_band(
         far = min(side_far, max(z0, z1))
         t = near if near >= 0.0 else far
         t = t if (near <= far) & (t >= 0.0) & ~outside else np.inf
-        old, previous = best[b], who[b]
-        nearer = t < old
-        best[b] = t if nearer else old
-        who[b] = code if nearer else previous
+        best[b], who[b] = _nearer(t, best[b], who[b], code)
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -272,12 +274,8 @@ def _primitives(
             _cylinder_band(first, last, cosines, sines, unit_h, unit_u, o, best, who, code)
         else:  # capsules: one ray at a time, world directions
             for b in range(first, last):
-                cb, sb = np.float64(cosines[b]), np.float64(sines[b])
-                t, nx, ny, nz = primitives.unit_hit(
-                    row, o[0], o[1], o[2],
-                    cb * h[0] + sb * u[0], cb * h[1] + sb * u[1], cb * h[2] + sb * u[2],
-                    best[b],
-                )  # fmt: skip
+                qx, qy, qz = _ring_ray(np.float64(cosines[b]), np.float64(sines[b]), h, u)
+                t, nx, ny, nz = primitives.unit_hit(row, o[0], o[1], o[2], qx, qy, qz, best[b])
                 if t < best[b]:
                     best[b], who[b] = t, code
                     normal[b, 0], normal[b, 1], normal[b, 2] = nx, ny, nz
@@ -312,10 +310,9 @@ def _triangles(
         for lane in range(embree.PACKET):
             if lane < lanes:
                 b = rings[start + lane]
-                c, s = np.float64(cosines[b]), np.float64(sines[b])
-                ray[3] = c * h[0] + s * u[0]
-                ray[4] = c * h[1] + s * u[1]
-                ray[5] = c * h[2] + s * u[2]
+                ray[3], ray[4], ray[5] = _ring_ray(
+                    np.float64(cosines[b]), np.float64(sines[b]), h, u
+                )
                 valid[lane] = -1
                 embree.load_ray(packet, words, lane, ray, np.float32(best[b]))
             else:
@@ -438,8 +435,8 @@ def trace_columns(
                 d = np.float32(np.rint(d * inverse)) * resolution
             if not (d >= min_range and d <= max_range):
                 continue
-            c, s = np.float64(cosines[b]), np.float64(sines[b])
-            dx, dy, dz = c * h[0] + s * u[0], c * h[1] + s * u[1], c * h[2] + s * u[2]
+            c = np.float64(cosines[b])
+            dx, dy, dz = _ring_ray(c, np.float64(sines[b]), h, u)
             if hit == TRIANGLE:
                 g = triangle[b]
                 nx, ny, nz = normal[b, 0], normal[b, 1], normal[b, 2]
