@@ -104,6 +104,14 @@ def _nearer(t: float, old: float, previous: int, code: int) -> tuple[float, int]
     return (t if nearer else old), (code if nearer else previous)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _interval_hit(near: float, far: float) -> float:
+    """The hit of a ray inside a convex shape over [near, far] of its length: where it enters,
+    or where it leaves when it starts inside; inf when the interval is empty or behind it."""
+    t = near if near >= 0.0 else far
+    return t if (near <= far) & (t >= 0.0) else np.inf
+
+
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _quadric_band(
     first: int, last: int, cosines: np.ndarray, sines: np.ndarray, h: tuple, u: tuple,
@@ -143,9 +151,7 @@ def _box_band(
         z0, z1 = (-1.0 - o[2]) * iz, (1.0 - o[2]) * iz
         near = max(max(min(x0, x1), min(y0, y1)), min(z0, z1))
         far = min(min(max(x0, x1), max(y0, y1)), max(z0, z1))
-        t = near if near >= 0.0 else far
-        t = t if (near <= far) & (t >= 0.0) else np.inf
-        best[b], who[b] = _nearer(t, best[b], who[b], code)
+        best[b], who[b] = _nearer(_interval_hit(near, far), best[b], who[b], code)
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -172,8 +178,7 @@ def _cylinder_band(
         z0, z1 = (-1.0 - o[2]) * iz, (1.0 - o[2]) * iz
         near = max(side_near, min(z0, z1))
         far = min(side_far, max(z0, z1))
-        t = near if near >= 0.0 else far
-        t = t if (near <= far) & (t >= 0.0) & ~outside else np.inf
+        t = np.inf if outside else _interval_hit(near, far)
         best[b], who[b] = _nearer(t, best[b], who[b], code)
 
 
