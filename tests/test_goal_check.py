@@ -43,7 +43,7 @@ def test_a_clear_goal_is_planned_to_as_it_is():
 def test_a_goal_beside_a_wall_gets_a_clear_point_within_the_precision():
     # 0.7 m from the wall's face: the robot fits there, the 1 m margin does not.
     choice = choose_goal(cloud_map(wall(5.0, -3, 3)), (0.0, 0.0), (4.3, 0.0), 0.5, 4.0)
-    assert choice.kind == SUBSTITUTE
+    assert choice.kind == SUBSTITUTE and not choice.unseen
     assert math.hypot(choice.point[0] - 4.3, choice.point[1]) <= 0.4 + 1e-9
     assert 5.0 - choice.point[0] > RrtConfig().robot_radius  # outside the margin
     assert abs(choice.point[1]) < 0.15  # straight back from the wall, toward the robot
@@ -131,7 +131,7 @@ def test_unseen_ground_behind_a_wall_is_looked_at_from_another_side_before_a_ver
     cloud = build_cloud_map(_ground_without(goal, 1.2), wall(3.1, -1.0, 1.0), RrtConfig())
     views = dict(views_apart=math.radians(60.0))
     first = choose_goal(cloud, robot, goal, 0.5, 4.0, viewed_from=np.empty((0, 2)), **views)
-    assert first.kind == APPROACH
+    assert first.kind == APPROACH and first.unseen  # a look to remember (the navigator's)
     x, y = first.point
     bearing = math.degrees(abs(math.atan2(y - goal[1], x - goal[0])))
     assert bearing <= 180.0 - 80.0 + 1e-6  # at least 80 deg round from the robot's 180
@@ -140,7 +140,7 @@ def test_unseen_ground_behind_a_wall_is_looked_at_from_another_side_before_a_ver
     # From the side (90 deg round), the earlier look in front remembered: inside.
     side = (4.0, 3.0)
     second = choose_goal(cloud, side, goal, 0.5, 4.0, viewed_from=np.array([robot]), **views)
-    assert second.kind == INSIDE
+    assert second.kind == INSIDE and second.unseen
     # The same look without the earlier one: another viewpoint, not a verdict; and without
     # the rule (views_apart 0), inside at once, as before.
     assert choose_goal(cloud, side, goal, 0.5, 4.0, **views).kind == APPROACH

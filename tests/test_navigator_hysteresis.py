@@ -73,15 +73,18 @@ def test_continuous_mode_keeps_to_the_side_its_detour_takes() -> None:
 
 def test_a_stuck_continuous_robot_commits_to_its_plans() -> None:
     """A goal walled in on all sides: the robot gets no closer. Once commit_after_s has passed
-    without coming 1 m closer it stops checking and revising its paths every replan_period_s
-    (it follows each to its end, as stop_and_plan does) until the stall timeout skips."""
+    without coming 1 m closer it stops revising its clear paths every replan_period_s (it
+    follows each to its end, as stop_and_plan does) until the stall timeout skips; it still
+    checks each on the fresh sweep, as stop_and_plan's guard does (none is blocked here)."""
     corners = [(3.0, -3.5), (10.0, -3.5), (10.0, 3.5), (3.0, 3.5), (3.0, -3.5)]
     walls = np.vstack([wall(a, b) for a, b in zip(corners[:-1], corners[1:], strict=True)])
-    checks = {}
+    checks, plans = {}, {}
     for commit_after_s in (1000.0, 4.0):
         settings = {"mode": "continuous", "commit_after_s": commit_after_s, "max_attempts": 100}
         policy = navigator(context([(6.5, 0.0)], navigator=settings))
         run = drive(policy, SyntheticWorld(walls), Pose2D(0.0, 0.0, 0.0), 30.0)
-        checks[commit_after_s] = policy.checks
+        checks[commit_after_s], plans[commit_after_s] = policy.checks, len(policy.plans)
         assert not policy.skips and min_distance(run.track(), walls) > 0.8
-    assert checks[1000.0] >= 8 and checks[4.0] <= checks[1000.0] // 2
+        assert policy.blocked == 0
+    assert min(checks.values()) >= 8  # a check every replan_period_s, committed or not
+    assert plans[4.0] <= 2 * plans[1000.0] // 3  # 7 against 12: fewer revisions

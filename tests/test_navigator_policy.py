@@ -557,3 +557,51 @@ def test_the_wait_for_a_fix_never_outlasts_the_missions_stuck_window():
     waited_at = outcome["fix_waits"][0]["t"]
     resumed = min(event.t for event in run.of("plan") if event.t > waited_at + 0.05)
     assert resumed - waited_at == pytest.approx(0.5 * ctx.scenario.mission.stuck_time_s, abs=0.3)
+
+
+class StalledNavigator(NavigatorPolicy):
+    """A navigator whose stall clock never restarts: to it the robot never comes 1 m closer
+    to its waypoint, as on a long detour away from it (continuous mode commits to its paths
+    after commit_after_s)."""
+
+    def _visit(self, pose: Pose2D):
+        progress = super()._visit(pose)
+        progress.stall_since = 0.0
+        return progress
+
+
+def test_a_committed_path_is_still_checked_and_planned_again_when_blocked() -> None:
+    """The 0.2 m block taken for ground from farther than 3 m, in continuous mode committed to
+    its paths (stalled for longer than commit_after_s, 5 s): the clear path is followed
+    unrevised, but each revision still checks it on the fresh sweep, finds it blocked once the
+    block is near and plans round it, as stop and plan's guard does. Driven unchecked, a path
+    planned across a wall's unseen shadow reached the wall (fresh course 2038, continuous)."""
+    low_block = block((5.0, -0.4, 0.0), (5.6, 0.4, 0.2))
+    settings = {"mode": "continuous", "commit_after_s": 5.0}
+    policy = StalledNavigator(NearSightedClassifier(3.0))
+    policy.reset(context([(10.0, 0.0)], navigator=settings))
+    run = drive(policy, SyntheticWorld(low_block), Pose2D(0.0, 0.0, 0.0), 90.0)
+    outcome = policy.outcome()
+    assert run.done and outcome["waypoints_reached"] == 1 and not policy.skips
+    assert outcome["paths_blocked"] >= 1 and outcome["path_checks"] > outcome["paths_blocked"]
+    assert min_distance(run.track(), low_block) > 0.5  # round it, clear of the Husky's side
+
+
+def test_a_look_that_saw_the_goals_ground_counts_toward_no_inside_verdict() -> None:
+    """A free goal 0.7 m behind the far face of a wall that covers it from the north-west
+    only. Looked at from the south-west, past the wall's end, its ground is seen (a clear seen
+    point within the precision: a substitute); from the north-west, 84 deg round, it lies in
+    the wall's shadow. Two looks 60 deg apart with no ground are a verdict, but the first look
+    saw ground: it is not remembered as a view, so the second is only a first unseen look,
+    and the robot goes to look from another side (fresh course 2044, stop and plan: a goal
+    0.76 m behind a wall had been skipped as inside)."""
+    goal = (5.0, 0.0)
+    world = SyntheticWorld(wall((4.2, -0.5), (4.2, 2.0)))
+    policy = navigator(context([goal], navigator={"mode": "stop_and_plan"}))
+    kinds = []
+    for t, pose in [(0.1, Pose2D(2.5, -2.5, 0.8)), (0.2, Pose2D(2.5, 2.0, -0.7))]:
+        policy._now = t
+        perception = policy.perception.perceive(world.sweep(pose, t), pose)
+        kinds.append(policy._run_planner(pose, goal, 0, perception).goal_kind)
+    assert kinds == ["substitute", "approach"]
+    assert policy._progress.viewed_from == [(2.5, 2.0)]  # only the look that saw no ground

@@ -53,11 +53,14 @@ class GoalChoice:
     """kind: GOAL (plan to the goal), APPROACH (plan to `point`, short of the goal),
     SUBSTITUTE (plan to `point`, within the precision of the goal) or INSIDE (no clear point
     within the precision, seen from near); point: where to plan to (m, world; the goal for GOAL
-    and INSIDE); goal_clearance: the goal's distance (m) to the nearest obstacle point."""
+    and INSIDE); goal_clearance: the goal's distance (m) to the nearest obstacle point;
+    unseen: looked at from within check_distance_m, and no ground seen near it (a look that
+    counts toward a verdict: the navigator remembers where it was taken, `viewed_from`)."""
 
     kind: str
     point: tuple[float, float]
     goal_clearance: float
+    unseen: bool = False
 
 
 def choose_goal(
@@ -85,13 +88,14 @@ def choose_goal(
     final_distance_m: from at most this far (0: never), the straight drive to within the
     precision (FINAL) when the robot's footprint (back, front, right, left: m, x forward),
     grown by final_margin_m, sweeps no obstacle point (`straight_clear`). viewed_from (K, 2):
-    where the robot looked at this goal before (m); unseen ground is a verdict only once one of
-    them within check_distance_m lies at a bearing from the goal at least views_apart (rad)
-    from the robot's (0: at once). spread_m: how far the goal's place on the map may be off
-    (m: the map is drawn from the pose estimate, the goal is not; a few times
-    `Estimate.position_std`, under an RTK-float fix 0.3-0.5 m): both verdicts must hold at every
-    point within spread_m of the goal (a goal 0.6 m beside a wall, on a map 0.4 m off toward
-    it, is no goal inside the wall).
+    where the robot looked at this goal before and saw no ground near it (m; a look that saw
+    ground is no view toward a verdict: fresh course 2044); unseen ground is a verdict only
+    once one of them within check_distance_m lies at a bearing from the goal at least
+    views_apart (rad) from the robot's (0: at once). spread_m: how far the goal's place on
+    the map may be off (m: the map is drawn from the pose estimate, the goal is not; a few
+    times `Estimate.position_std`, under an RTK-float fix 0.3-0.5 m): both verdicts must hold
+    at every point within spread_m of the goal (a goal 0.6 m beside a wall, on a map 0.4 m
+    off toward it, is no goal inside the wall).
     """
     goal_point = np.asarray(goal, dtype=float)
     margin = cloud_map.obstacle_radius + _CLEAR_BY_M
@@ -115,13 +119,13 @@ def choose_goal(
         _filled(cloud_map, goal_point, inside_m, spread_m)
         or (unseen and _views_apart(goal, robot, viewed_from, check_distance_m) >= views_apart)
     ):
-        return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
+        return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance, unseen)
     if unseen and views_apart > 0.0:  # look again from another side
         viewpoint = _viewpoint(
             cloud_map, goal, robot, viewed_from, check_distance_m, views_apart, margin
         )
         if viewpoint is not None:
-            return GoalChoice(APPROACH, viewpoint, clearance)
+            return GoalChoice(APPROACH, viewpoint, clearance, unseen)
     # From afar, or near a goal an obstacle point is no nearer than the robot's half length to
     # (beside a wall, in a tree stand, seen through gaps): drive toward it and look again.
     reach = min(search_m, max(distance - 0.5 * check_distance_m, precision_m))
@@ -133,7 +137,7 @@ def choose_goal(
         if clear.size == 0 and distance <= 2.0 * precision_m:
             # At the goal but for the last decimetres, and no evidence it is inside anything
             # (a stray obstacle return or two in tall grass): drive them straight.
-            return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance)
+            return GoalChoice(FINAL, (float(goal[0]), float(goal[1])), clearance, unseen)
         if clear.size == 0 and reach < search_m:
             # Nothing clear within the reach (near the goal: its precision) nor on the way: a
             # seen clear point farther out, to come at the goal from another side (a goal
@@ -141,11 +145,11 @@ def choose_goal(
             # continuous, had been skipped as inside).
             farther = _nearest_clear(cloud_map, goal_point, search_m, margin, robot, supported=True)
             if farther is not None:
-                return GoalChoice(APPROACH, farther, clearance)
+                return GoalChoice(APPROACH, farther, clearance, unseen)
         if clear.size == 0:
-            return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance)
+            return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance, unseen)
         approach = (float(line[clear[0], 0]), float(line[clear[0], 1]))
-    return GoalChoice(APPROACH, approach, clearance)
+    return GoalChoice(APPROACH, approach, clearance, unseen)
 
 
 def straight_clear(

@@ -134,7 +134,8 @@ class NavigatorConfig:
     # obstacles sparsely and from one side, and re-checks every replan_period_s as it nears them.
     block_horizon_m: float = constrained(3.0, positive=True)
     # Continuous mode: a robot not STALL_M (1 m) closer to its waypoint for this long follows
-    # each plan to its end unrevised, as stop_and_plan (navigator.NavigatorPolicy._stuck).
+    # each clear plan to its end unrevised, as stop_and_plan (navigator.NavigatorPolicy._stuck);
+    # a blocked one is planned again, as stop_and_plan's guard does.
     commit_after_s: float = constrained(30.0, positive=True)
     # Continuous mode keeps to the side of the line robot -> goal that its detour takes: a plan
     # passing on the other side is adopted only when it is side_switch_gain shorter to the goal

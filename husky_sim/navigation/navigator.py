@@ -119,7 +119,7 @@ class _Progress:
     narrow: bool = False  # planned with the narrowed margin (config.narrow_robot_radius_m)
     waited: bool = False  # held still for a better fix before a skip (config.fix_wait_s)
     looked_from: list[tuple[float, float]] = field(default_factory=list)  # its counted plans
-    viewed_from: list[tuple[float, float]] = field(default_factory=list)  # all its plans
+    viewed_from: list[tuple[float, float]] = field(default_factory=list)  # its unseen looks
 
 
 class NavigatorPolicy(WaypointPolicy):
@@ -262,17 +262,19 @@ class NavigatorPolicy(WaypointPolicy):
         A clear path to the nearest node is replaced only by a plan that ends closer to the
         goal (by PROGRESS_M or more); these periodic plans never count toward max_attempts.
         A robot that has not come STALL_M closer for stall_timeout_s plans at once (and skips);
-        one that has not for commit_after_s drives its paths to their ends unrevised, as
-        stop_and_plan does (`_stuck`), until it has.
+        one that has not for commit_after_s drives its clear paths to their ends unrevised, as
+        stop_and_plan does (`_stuck`), until it has. A committed path is still checked, as
+        stop_and_plan's guard checks its path: driven blind, a path planned across a wall's
+        unseen shadow reached the wall (fresh course 2038).
         """
         self._next_replan = self._now + self.config.replan_period_s
         progress = self._visit(pose)
         if self._now - progress.stall_since > self.config.stall_timeout_s:
             self._plan(pose, periodic=True)
-        elif self._stuck():
-            return
         elif not self._ahead_clear(pose):
             self._plan_blocked(pose)
+        elif self._stuck():
+            return
         elif self._local_case == "not_reached":
             moved = math.hypot(pose.x - self._local_from[0], pose.y - self._local_from[1])
             if moved >= REVISE_AFTER_M:
@@ -602,7 +604,7 @@ class NavigatorPolicy(WaypointPolicy):
             views_apart=config.goal_views_apart,
             spread_m=self._spread(),
         )
-        if not attempt:
+        if not attempt and choice.unseen:  # a look that saw no ground at the goal
             self._progress.viewed_from.append(start)
         target = choice.point if choice.kind in (APPROACH, SUBSTITUTE) else goal
         result = plan_rrt_on_map(start, target, cloud_map, rng, config.rrt)
