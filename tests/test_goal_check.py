@@ -12,6 +12,7 @@ from husky_sim.navigation.goal_check import (
     GOAL,
     INSIDE,
     SUBSTITUTE,
+    _in_sight,
     choose_goal,
     straight_clear,
 )
@@ -145,6 +146,38 @@ def test_unseen_ground_behind_a_wall_is_looked_at_from_another_side_before_a_ver
     # the rule (views_apart 0), inside at once, as before.
     assert choose_goal(cloud, side, goal, 0.5, 4.0, **views).kind == APPROACH
     assert choose_goal(cloud, robot, goal, 0.5, 4.0).kind == INSIDE
+
+
+def test_looks_across_a_walls_face_are_no_verdict_while_a_side_it_can_be_seen_from_remains():
+    """A goal 0.9 m behind an L of walls (west and north of it), its ground unseen, looked at
+    from the west and then from the north, 90 deg apart, both across a wall's face: no
+    verdict while a side with a line of sight to it remains (fresh course 2044, continuous:
+    two looks in a wall's shadow had made one), but a viewpoint on such a side. Looked at
+    from there, in plain sight, and still no ground: inside. In a closed box (a face seen on
+    every side) two looks are a verdict: there is no side it could be seen from."""
+    goal = (4.0, 0.0)
+    walls = np.vstack([wall(3.1, -1.5, 3.0), np.column_stack([wall(3.0, 3.1, 5.5)[:, [1, 0, 2]]])])
+    cloud = build_cloud_map(_ground_without(goal, 1.2), walls, RrtConfig())
+    views = dict(views_apart=math.radians(60.0))
+    west, north = (0.6, 0.0), (4.0, 3.8)
+    choice = choose_goal(cloud, north, goal, 0.5, 4.0, viewed_from=np.array([west]), **views)
+    assert choice.kind == APPROACH and choice.unseen
+    x, y = choice.point
+    bearing = math.degrees(math.atan2(y - goal[1], x - goal[0]))
+    assert -100.0 - 1e-6 <= bearing <= 10.0 + 1e-6  # 80 deg or more from the west and north
+    assert _in_sight(cloud, np.array([choice.point]), np.array(goal))[0]
+    assert not _in_sight(cloud, np.array([west, north]), np.array(goal)).any()
+    south = (4.0, -2.5)
+    looks = np.array([west, north])
+    assert choose_goal(cloud, south, goal, 0.5, 4.0, viewed_from=looks, **views).kind == INSIDE
+    # The closed box: its four faces 1 m round the goal.
+    box = np.vstack(
+        [wall(3.0, -1.0, 1.0), wall(5.0, -1.0, 1.0)]
+        + [np.column_stack([wall(y, 3.0, 5.0)[:, [1, 0, 2]]]) for y in (-1.0, 1.0)]
+    )
+    boxed = build_cloud_map(_ground_without(goal, 1.2), box, RrtConfig())
+    choice = choose_goal(boxed, north, goal, 0.5, 4.0, viewed_from=np.array([west]), **views)
+    assert choice.kind == INSIDE and choice.unseen
 
 
 def test_a_goal_by_a_crates_face_approached_across_its_corner_is_come_at_another_way():

@@ -261,7 +261,9 @@ def test_a_goal_behind_a_wall_is_approached_by_the_nearest_node_and_planned_agai
 def test_a_goal_inside_an_obstacle_is_skipped():
     box = block((7.0, -1.0, 0.0), (9.0, 1.0, 1.0), step=0.1)
     policy = navigator(context([(8.0, 0.0), (0.0, 6.0)], navigator={}))
-    run = drive(policy, SyntheticWorld(box), Pose2D(0.0, 0.0, 0.0), 120.0)
+    # The second look is from a side the goal could be seen from (the south, whose face the
+    # first look did not see): the verdict at 90 s, the second waypoint at 167 s.
+    run = drive(policy, SyntheticWorld(box), Pose2D(0.0, 0.0, 0.0), 200.0)
     skips = run.of("skip")
     assert len(skips) == 1 and skips[0].data["why"] == "goal inside an obstacle"
     assert skips[0].data["waypoint"] == 1 and skips[0].text == "waypoint 1: goal inside an obstacle"

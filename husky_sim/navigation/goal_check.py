@@ -46,6 +46,9 @@ _RING_STEP_M = 0.1  # radial step of the candidate rings around the goal
 _CLEAR_BY_M = (
     0.05  # a candidate's clearance beyond the margin (points on the margin's edge flicker)
 )
+# A line of sight to the goal: no obstacle point nearer to it than this (m; a seen wall is a
+# row of points 5 cm apart), sampled every _SIGHT_STEP_M.
+_SIGHT_CLEAR_M, _SIGHT_STEP_M = 0.1, 0.05
 
 
 @dataclass(frozen=True)
@@ -115,15 +118,21 @@ def choose_goal(
     unseen = distance <= check_distance_m and not _ground_seen(
         cloud_map, goal_point, precision_m + spread_m
     )
-    if distance <= check_distance_m and (
-        _filled(cloud_map, goal_point, inside_m, spread_m)
-        or (unseen and _views_apart(goal, robot, viewed_from, check_distance_m) >= views_apart)
-    ):
-        return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance, unseen)
-    if unseen and views_apart > 0.0:  # look again from another side
-        viewpoint = _viewpoint(
-            cloud_map, goal, robot, viewed_from, check_distance_m, views_apart, margin
-        )
+    inside = GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance, unseen)
+    if distance <= check_distance_m and _filled(cloud_map, goal_point, inside_m, spread_m):
+        return inside
+    if unseen and views_apart <= 0.0:
+        return inside
+    if unseen:  # look again from another side: one it can be seen from, if there is one
+        apart = _views_apart(goal, robot, viewed_from, check_distance_m) >= views_apart
+        if apart and _in_sight(cloud_map, np.asarray(robot, dtype=float)[None], goal_point)[0]:
+            return inside  # from two sides, the second in plain sight, and no ground
+        looks = (cloud_map, goal, robot, viewed_from, check_distance_m, views_apart, margin)
+        viewpoint = _viewpoint(*looks, in_sight=True)
+        if apart and viewpoint is None:
+            return inside  # from two sides, and no other side it can be seen from
+        if viewpoint is None:
+            viewpoint = _viewpoint(*looks)
         if viewpoint is not None:
             return GoalChoice(APPROACH, viewpoint, clearance, unseen)
     # From afar, or near a goal an obstacle point is no nearer than the robot's half length to
@@ -229,11 +238,14 @@ def _viewpoint(
     within: float,
     views_apart: float,
     margin: float,
+    in_sight: bool = False,
 ) -> tuple[float, float] | None:
     """Where to look at the goal from next: a clear point on seen ground within `within` m of
     the goal whose bearing from it lies more than `views_apart` (rad, and 20 deg to spare for
     stopping short of it) from the robot's or an earlier view's (`viewed_from`), the nearest to
-    the robot (None: there is none)."""
+    the robot (None: there is none). in_sight: more than that from each of them (a side not
+    yet looked from), and with a line of sight to the goal on the map (`_in_sight`: nothing
+    seen in the way, as round the end of the wall that hid it)."""
     goal_point = np.asarray(goal, dtype=float)
     robot_point = np.asarray(robot, dtype=float)
     seen_at = np.concatenate(
@@ -246,7 +258,8 @@ def _viewpoint(
     bearings = np.arange(-180.0, 180.0, 10.0) * (math.pi / 180.0)
     radii = np.unique(np.clip([distance, 0.6 * within], 1.0, within - 0.5))
     bearing, radius = (grid.ravel() for grid in np.meshgrid(bearings, radii))
-    apart = _apart(bearing[:, None], seen_at[None, :]).max(axis=1)
+    apart = _apart(bearing[:, None], seen_at[None, :])
+    apart = apart.min(axis=1) if in_sight else apart.max(axis=1)
     keep = apart >= views_apart + math.radians(20.0)
     candidates = goal_point + (radius * np.column_stack([np.cos(bearing), np.sin(bearing)]).T).T
     candidates = candidates[keep]
@@ -254,11 +267,28 @@ def _viewpoint(
         return None
     clear = cloud_map.clearance(candidates) > margin
     clear &= cloud_map.valid(candidates, cloud_map.start_rule(robot_point))
+    if in_sight and clear.any():
+        clear[clear] = _in_sight(cloud_map, candidates[clear], goal_point)
     if not clear.any():
         return None
     candidates = candidates[clear]
     best = int(np.argmin(np.hypot(*(candidates - robot_point).T)))
     return float(candidates[best, 0]), float(candidates[best, 1])
+
+
+def _in_sight(cloud_map: CloudMap, origins: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Per origin (K, 2): whether the straight line from it to the goal passes no obstacle
+    point of the map nearer than _SIGHT_CLEAR_M (what the LiDAR there sees the goal's ground
+    past; a look at it across a seen wall's face is none)."""
+    offsets = goal - origins
+    steps = np.maximum(np.ceil(np.hypot(offsets[:, 0], offsets[:, 1]) / _SIGHT_STEP_M), 1)
+    steps = steps.astype(int)
+    which = np.repeat(np.arange(len(origins)), steps + 1)
+    starts = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
+    fraction = (np.arange(len(which)) - starts[which]) / steps[which]
+    samples = origins[which] + fraction[:, None] * offsets[which]
+    blocked = cloud_map.clearance(samples) <= _SIGHT_CLEAR_M
+    return ~np.logical_or.reduceat(blocked, starts)
 
 
 def _views_apart(
