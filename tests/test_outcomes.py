@@ -159,17 +159,18 @@ def test_a_navigator_run_that_skips_an_occupied_goal_succeeds_with_the_truth_sai
     import husky_sim
 
     box = {"type": "box", "pos": [0.0, 0.0], "size": [2.0, 2.0, 1.0]}
-    # 180 s: the goal's unseen ground is judged only once looked at from a second side (the
-    # skip comes at 74 s, was 26 s).
-    mapping = dict(scenario([[0.0, 0.0], [-6.0, 5.0]], [box]), duration=180)
+    # 260 s: the goal's unseen ground is judged only once no side is left that it could be
+    # seen from: the robot looks from all four sides of the box, and the skip comes at 116 s
+    # (74 s with two looks, 26 s with one).
+    mapping = dict(scenario([[0.0, 0.0], [-6.0, 5.0]], [box]), duration=260)
     result = husky_sim.run(mapping, out=tmp_path)
     metrics = result.metrics
     assert [skip["truth"] for skip in metrics.skips] == [INSIDE]
     assert metrics.success and metrics.false_skips == 0 and metrics.collisions == 0
     assert metrics.reason.startswith("all reachable waypoints reached: 1 of 2 waypoints reached")
-    # The driven distance counts the approach to the skipped goal and the look from its
-    # second side: 20 m against 4.6 m.
-    assert 1.0 <= metrics.path_length_ratio < 6.0 and metrics.time_ratio >= 1.0
+    # The driven distance counts the approach to the skipped goal and the looks from its
+    # other sides: 30 m against 4.6 m.
+    assert 1.0 <= metrics.path_length_ratio < 8.0 and metrics.time_ratio >= 1.0
     assert 0.3 < metrics.min_clearance_m < 5.0
     import json
 

@@ -18,9 +18,10 @@ mission's precision (reaching it reaches the waypoint); failing that, from withi
 (not the planner's margin) sweeps no obstacle point on the way (`FINAL`: a goal 0.6-1 m from a
 wall, whose base the classifier blurs into the margin); and only when none of these exists
 from near, and obstacle points fill the cells around the goal (a rock, a box) or no ground was
-seen within the precision of it from two bearings `views_apart` apart (the inside of a box,
-behind its front face: from one side, the ground behind a wall that hides the goal is just as
-unseen), the verdict `inside` (the navigator skips the waypoint as inside an obstacle). The map
+seen within the precision of it from two bearings `views_apart` apart and no side is left that
+it could be seen from (the inside of a box, behind its faces: from one side, or from two in
+the shadow of a long wall, the ground behind a wall that hides the goal is just as unseen),
+the verdict `inside` (the navigator skips the waypoint as inside an obstacle). The map
 is drawn from the pose estimate and the goal is not, so both verdicts must hold wherever within
 `spread_m` of the goal it may lie on the map (a few times the estimate's `position_std`: under
 an RTK-float fix beside a wall the map is 0.3-0.5 m off).
@@ -94,11 +95,13 @@ def choose_goal(
     where the robot looked at this goal before and saw no ground near it (m; a look that saw
     ground is no view toward a verdict: fresh course 2044); unseen ground is a verdict only
     once one of them within check_distance_m lies at a bearing from the goal at least
-    views_apart (rad) from the robot's (0: at once). spread_m: how far the goal's place on
-    the map may be off (m: the map is drawn from the pose estimate, the goal is not; a few
-    times `Estimate.position_std`, under an RTK-float fix 0.3-0.5 m): both verdicts must hold
-    at every point within spread_m of the goal (a goal 0.6 m beside a wall, on a map 0.4 m
-    off toward it, is no goal inside the wall).
+    views_apart (rad) from the robot's (0: at once), and either the robot sees the goal in
+    plain sight (`_in_sight`) or no viewpoint with a line of sight to it is left on a side
+    views_apart + 20 deg from every look (`_viewpoint`, in_sight). spread_m: how far the
+    goal's place on the map may be off (m: the map is drawn from the pose estimate, the goal
+    is not; a few times `Estimate.position_std`, under an RTK-float fix 0.3-0.5 m): both
+    verdicts must hold at every point within spread_m of the goal (a goal 0.6 m beside a
+    wall, on a map 0.4 m off toward it, is no goal inside the wall).
     """
     goal_point = np.asarray(goal, dtype=float)
     margin = cloud_map.obstacle_radius + _CLEAR_BY_M

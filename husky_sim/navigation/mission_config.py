@@ -77,8 +77,10 @@ class NavigatorConfig:
     # goal_check_distance_m, from two bearings at least this far apart: from one side, the
     # ground behind a wall that hides a waypoint is just as unseen (tuning course 1015,
     # continuous: a free goal 0.9 m behind a wall skipped as inside). Behind a long wall both
-    # looks may fall in its shadow (reported course 0, stop and plan without the guard); 90
-    # deg sent the robot round a 2 m box for 200 s before its verdict (60 deg: 29 s).
+    # looks may fall in its shadow (fresh course 2044, continuous), so while a side is left
+    # with a line of sight to the goal on the map, the robot looks from there first
+    # (goal_check). 90 deg sent the robot round a 2 m box for 200 s before its verdict
+    # (60 deg: 29 s; with the line-of-sight rule it looks from all four sides: 116 s).
     goal_views_apart: float = constrained(math.radians(60.0), unit="deg", min=0.0, max=180.0)
     # The map is drawn from the pose estimate, the goal is not: an obstacle verdict must hold
     # wherever within this many Estimate.position_std of the goal it may really lie on the map
