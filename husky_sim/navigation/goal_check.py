@@ -159,7 +159,7 @@ def choose_goal(
             if farther is not None:
                 return GoalChoice(APPROACH, farther, clearance, unseen)
         if clear.size == 0:
-            return GoalChoice(INSIDE, (float(goal[0]), float(goal[1])), clearance, unseen)
+            return inside
         approach = (float(line[clear[0], 0]), float(line[clear[0], 1]))
     return GoalChoice(APPROACH, approach, clearance, unseen)
 
