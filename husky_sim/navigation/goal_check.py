@@ -97,7 +97,7 @@ def choose_goal(
     once one of them within check_distance_m lies at a bearing from the goal at least
     views_apart (rad) from the robot's (0: at once), and either the robot sees the goal in
     plain sight (`_in_sight`) or no viewpoint with a line of sight to it is left on a side
-    views_apart + 20 deg from every look (`_viewpoint`, in_sight). spread_m: how far the
+    views_apart + 20 deg from every look (`_viewpoints`, sighted). spread_m: how far the
     goal's place on the map may be off (m: the map is drawn from the pose estimate, the goal
     is not; a few times `Estimate.position_std`, under an RTK-float fix 0.3-0.5 m): both
     verdicts must hold at every point within spread_m of the goal (a goal 0.6 m beside a
@@ -130,12 +130,12 @@ def choose_goal(
         apart = _views_apart(goal, robot, viewed_from, check_distance_m) >= views_apart
         if apart and _in_sight(cloud_map, np.asarray(robot, dtype=float)[None], goal_point)[0]:
             return inside  # from two sides, the second in plain sight, and no ground
-        looks = (cloud_map, goal, robot, viewed_from, check_distance_m, views_apart, margin)
-        viewpoint = _viewpoint(*looks, in_sight=True)
-        if apart and viewpoint is None:
+        sighted, other = _viewpoints(
+            cloud_map, goal, robot, viewed_from, check_distance_m, views_apart, margin
+        )
+        if apart and sighted is None:
             return inside  # from two sides, and no other side it can be seen from
-        if viewpoint is None:
-            viewpoint = _viewpoint(*looks)
+        viewpoint = sighted if sighted is not None else other
         if viewpoint is not None:
             return GoalChoice(APPROACH, viewpoint, clearance, unseen)
     # From afar, or near a goal an obstacle point is no nearer than the robot's half length to
@@ -233,7 +233,7 @@ def _obstacle_share(
     return len(obstacle) / len(seen) if seen else 0.0
 
 
-def _viewpoint(
+def _viewpoints(
     cloud_map: CloudMap,
     goal: tuple[float, float],
     robot: tuple[float, float],
@@ -241,14 +241,13 @@ def _viewpoint(
     within: float,
     views_apart: float,
     margin: float,
-    in_sight: bool = False,
-) -> tuple[float, float] | None:
-    """Where to look at the goal from next: a clear point on seen ground within `within` m of
-    the goal whose bearing from it lies more than `views_apart` (rad, and 20 deg to spare for
-    stopping short of it) from the robot's or an earlier view's (`viewed_from`), the nearest to
-    the robot (None: there is none). in_sight: more than that from each of them (a side not
-    yet looked from), and with a line of sight to the goal on the map (`_in_sight`: nothing
-    seen in the way, as round the end of the wall that hid it)."""
+) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+    """Where to look at the goal from next: clear points on seen ground within `within` m of
+    the goal, the nearest to the robot of those (None: there is none) whose bearing from it
+    lies more than `views_apart` (rad, and 20 deg to spare for stopping short of it)
+    (sighted) from each of the robot's and earlier views' (`viewed_from`: a side not yet
+    looked from), with a line of sight to the goal on the map (`_in_sight`: nothing seen in
+    the way, as round the end of the wall that hid it); (other) from one of them at least."""
     goal_point = np.asarray(goal, dtype=float)
     robot_point = np.asarray(robot, dtype=float)
     seen_at = np.concatenate(
@@ -262,21 +261,27 @@ def _viewpoint(
     radii = np.unique(np.clip([distance, 0.6 * within], 1.0, within - 0.5))
     bearing, radius = (grid.ravel() for grid in np.meshgrid(bearings, radii))
     apart = _apart(bearing[:, None], seen_at[None, :])
-    apart = apart.min(axis=1) if in_sight else apart.max(axis=1)
-    keep = apart >= views_apart + math.radians(20.0)
+    least = views_apart + math.radians(20.0)
+    other = apart.max(axis=1) >= least
     candidates = goal_point + (radius * np.column_stack([np.cos(bearing), np.sin(bearing)]).T).T
-    candidates = candidates[keep]
+    candidates, new_side = candidates[other], (apart.min(axis=1) >= least)[other]
     if len(candidates) == 0:
-        return None
+        return None, None
     clear = cloud_map.clearance(candidates) > margin
     clear &= cloud_map.valid(candidates, cloud_map.start_rule(robot_point))
-    if in_sight and clear.any():
-        clear[clear] = _in_sight(cloud_map, candidates[clear], goal_point)
-    if not clear.any():
+    candidates, new_side = candidates[clear], new_side[clear]
+    sighted = new_side.copy()
+    if sighted.any():
+        sighted[sighted] = _in_sight(cloud_map, candidates[sighted], goal_point)
+    return _nearest(candidates[sighted], robot_point), _nearest(candidates, robot_point)
+
+
+def _nearest(points: np.ndarray, robot: np.ndarray) -> tuple[float, float] | None:
+    """The point (of K, 2) nearest the robot (None: K = 0)."""
+    if len(points) == 0:
         return None
-    candidates = candidates[clear]
-    best = int(np.argmin(np.hypot(*(candidates - robot_point).T)))
-    return float(candidates[best, 0]), float(candidates[best, 1])
+    best = int(np.argmin(np.hypot(*(points - robot).T)))
+    return float(points[best, 0]), float(points[best, 1])
 
 
 def _in_sight(cloud_map: CloudMap, origins: np.ndarray, goal: np.ndarray) -> np.ndarray:
