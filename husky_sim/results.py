@@ -34,7 +34,9 @@ class RunMetrics:
     paths_blocked, mode, classifier: the navigator's (null or empty for other policies).
     lidar_sweeps: LiDAR sweeps delivered to the policy. global_path_length_m: goto's road path.
     side_plans / side_switches: continuous mode's extra plans for a detour on the side being
-    taken, and the paths adopted on the other side (null for other policies). narrowed: the
+    taken, and the paths adopted on the other side (null for other policies). turns: the
+    navigator's turns on the spot checked against the map, those made after a straight shift
+    and those made unchecked for want of a clear way (null for other policies). narrowed: the
     visits the navigator planned again with its narrowed obstacle margin (waypoint, t, why).
     fix_waits: the visits it held still for a better fix before a skip (waypoint, t, why).
     false_skips ... min_clearance_m: a navigator run judged on the world's ground truth
@@ -72,6 +74,7 @@ class RunMetrics:
     paths_blocked: int | None = None
     side_plans: int | None = None
     side_switches: int | None = None
+    turns: Mapping[str, int] | None = None
     narrowed: tuple[Mapping[str, Any], ...] = ()
     fix_waits: tuple[Mapping[str, Any], ...] = ()
     mode: str | None = None

@@ -116,6 +116,20 @@ class NavigatorConfig:
     # target more than this far off: the RRT checked the straight way out, and a wide arc
     # toward it swings the bumper into what is beside the robot.
     turn_in_place_escaping: float = constrained(math.radians(15.0), unit="deg", min=0.0, max=180.0)
+    # ... and on a visit planned with the narrowed margin, every target more than this far off:
+    # its paths pass 0.65 m from what is beside them, and an arc toward a target 60 deg off
+    # swings the front corner off the straight segment the plan checked, into what it passes
+    # (fresh course 3009, continuous: a parked car, 4 s after narrowing).
+    turn_in_place_narrow: float = constrained(math.radians(15.0), unit="deg", min=0.0, max=180.0)
+    # Before a turn on the spot, the footprint's sweep is checked against the map (the corner of
+    # a Husky 0.54 m from a wall's end swings into it: fresh course 3000); a blocked turn is made
+    # after the shortest clear straight shift back or forth, of up to turn_shift_max_m in 0.1 m
+    # steps, that clears it (husky_sim.navigation.turns). Points within
+    # turn_margin_m of the footprint block it (rounded corners: a centre with the narrowed
+    # margin's clearance turns clear). false: every turn made the short way, unchecked.
+    turn_check: bool = constrained(True)
+    turn_margin_m: float = constrained(0.05, nonnegative=True)
+    turn_shift_max_m: float = constrained(0.6, nonnegative=True)
     escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode

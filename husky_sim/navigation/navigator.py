@@ -18,7 +18,9 @@ a blocked path is re-planned at once, a clear path to the goal kept, a clear pat
 node replaced by a plan that gets closer; see `NavigatorPolicy._revise`). Continuous mode keeps
 to the side of the line robot -> goal its detour takes (`NavigatorPolicy._keep_side`), blocks a
 path only for obstacles on its next metres (`_ahead_clear`), and commits to its plans as
-stop_and_plan does while it gets no closer (`_stuck`).
+stop_and_plan does while it gets no closer (`_stuck`). In both modes a turn on the spot is
+checked against the map first, and made after a short straight shift when the body's corner
+would swing into something (`_turn_on_spot`, husky_sim.navigation.turns).
 
 A pure policy (husky_sim.policy): time from `Observation.t`, the sweep from
 `Observation.latest["lidar"]`, the mount from `PolicyContext.geometry.lidar`; state changes,
@@ -51,6 +53,7 @@ from husky_sim.navigation.local_paths import cost_to_goal, cut_at, local_path, p
 from husky_sim.navigation.mission import WaypointPolicy
 from husky_sim.navigation.mission_config import NavigatorConfig
 from husky_sim.navigation.sweep_perception import Perception, SweepPerception
+from husky_sim.navigation.turns import Turn, plan_turn
 from husky_sim.planning.rrt import RrtResult, plan_rrt_on_map
 from husky_sim.planning.smoothing import arc_lengths
 from husky_sim.policy import Observation, PolicyContext
@@ -75,6 +78,9 @@ SIDE_MIN_M = 0.5
 # on): a whole path is worth some length, a long way round is not (seed 7 of the course left a
 # narrow gap south for a 24 m detour west, and never came back).
 REACHED_SLACK = 1.3
+# A turn's straight shift (turns.plan_turn) goes in steps this long, and ends this near its
+# length (the estimate's jitter under RTK fixed is 2 cm) or after its time at v_min and 2 s more.
+TURN_SHIFT_STEP_M, TURN_SHIFT_SLACK_M, TURN_SHIFT_GRACE_S = 0.1, 0.02, 2.0
 
 
 class State(Enum):
@@ -122,6 +128,18 @@ class _Progress:
     viewed_from: list[tuple[float, float]] = field(default_factory=list)  # its unseen looks
 
 
+@dataclass
+class _Turning:
+    """One turn on the spot toward the local path's target `key` (its path's serial and the
+    target's index): how (None: unchecked or none clear, the short way), and its shift so far."""
+
+    key: tuple[int, int]
+    turn: Turn | None
+    start: tuple[float, float]  # where the shift began (m, estimate)
+    since: float  # when (s)
+    shifted: bool = False
+
+
 class NavigatorPolicy(WaypointPolicy):
     """A waypoint mission whose legs are planned around obstacles from the LiDAR cloud.
 
@@ -156,6 +174,10 @@ class NavigatorPolicy(WaypointPolicy):
         self._local_case = ""
         self._local_final = False  # the local path is the straight final drive (goal_check)
         self._local_from = (0.0, 0.0)  # where the local path was planned
+        self._local_serial = 0  # counts the local paths set (a turn's key)
+        self._map = None  # the CloudMap of the latest classified sweep (turns are checked on it)
+        self._turning: _Turning | None = None  # the turn on the spot being made
+        self.turns = {"checked": 0, "shifted": 0, "blocked": 0}
         self._escaping = False  # ... from inside an obstacle's margin
         self.checks = 0  # clear-path checks of a kept path (revisions, stop-and-plan guards)
         self.blocked = 0  # ... and the ones that found it blocked
@@ -172,6 +194,7 @@ class NavigatorPolicy(WaypointPolicy):
         turn_blind = scenario.heading.source == "gnss"
         self._turn_in_place = math.inf if turn_blind else self.config.turn_in_place
         self._turn_escaping = math.inf if turn_blind else self.config.turn_in_place_escaping
+        self._turn_narrow = math.inf if turn_blind else self.config.turn_in_place_narrow
         self.perception = SweepPerception(self.config, self.classifier, context.geometry.lidar)
 
     # --- measurements ---------------------------------------------------------------------
@@ -249,10 +272,67 @@ class NavigatorPolicy(WaypointPolicy):
         turn_beyond = self._turn_in_place
         if self._escaping and self.local.target_index == 0:  # the way out, from in the margin
             turn_beyond = min(turn_beyond, self._turn_escaping)
+        if self._progress.narrow:  # the narrowed margin's paths are driven straight
+            turn_beyond = min(turn_beyond, self._turn_narrow)
         if abs(heading_error) > turn_beyond:
-            limits = self.context.scenario.controller.limits
-            return Twist(0.0, limits.w_max if heading_error > 0 else limits.w_min)
+            return self._turn_on_spot(pose, heading_error)
+        self._turning = None
         return self.controller.command(pose, self.local.target, self.context.control_period_s)
+
+    def _turn_on_spot(self, pose: Pose2D, heading_error: float) -> Twist:
+        """The command of a turn on the spot toward the local target, `heading_error` (rad)
+        off. Checked once per turn (turn_check, `_check_turn`): its straight shift first, if
+        any, at v_min, then the turn at the yaw-rate limit the way found clear."""
+        limits = self.context.scenario.controller.limits
+        key = (self._local_serial, self.local.target_index)
+        turning = self._turning
+        if turning is None or turning.key != key:
+            turning = self._turning = _Turning(
+                key, self._check_turn(pose), (pose.x, pose.y), self._now
+            )
+        turn = turning.turn
+        if turn is None:
+            return Twist(0.0, limits.w_max if heading_error > 0 else limits.w_min)
+        if not turning.shifted and turn.shift_m != 0.0:
+            moved = math.hypot(pose.x - turning.start[0], pose.y - turning.start[1])
+            speed = max(limits.v_min, 0.05)
+            late = self._now - turning.since > abs(turn.shift_m) / speed + TURN_SHIFT_GRACE_S
+            if moved < abs(turn.shift_m) - TURN_SHIFT_SLACK_M and not late:
+                return Twist(math.copysign(speed, turn.shift_m), 0.0)
+        turning.shifted = True
+        return Twist(0.0, limits.w_max if turn.direction > 0 else limits.w_min)
+
+    def _check_turn(self, pose: Pose2D) -> Turn | None:
+        """How to turn on the spot from `pose` to the local target on the latest classified
+        sweep's map (turns.plan_turn); None: unchecked (turn_check off, no map) or no way
+        clear (counted, said: the robot turns the short way, as unchecked)."""
+        config, cloud_map = self.config, self._map
+        if not config.turn_check or cloud_map is None:
+            return None
+        self.turns["checked"] += 1
+        turn = plan_turn(
+            cloud_map.obstacle_points,
+            (pose.x, pose.y),
+            pose.yaw,
+            self.local.target,
+            self.context.geometry.footprint,
+            config.turn_margin_m + cloud_map.obstacle_voxel / math.sqrt(2.0),
+            config.turn_shift_max_m,
+            TURN_SHIFT_STEP_M,
+        )
+        if turn is None:
+            self.turns["blocked"] += 1
+            self._emit("note", f"navigator: no clear turn on the spot at t={self._now:.1f} s")
+            return None
+        if turn.shift_m != 0.0:
+            self.turns["shifted"] += 1
+            way = "back" if turn.shift_m < 0 else "forward"
+            self._emit(
+                "note",
+                f"navigator: turn on the spot blocked at t={self._now:.1f} s: "
+                f"{abs(turn.shift_m):.1f} m {way} first",
+            )
+        return turn
 
     def _revise(self, pose: Pose2D) -> None:
         """Continuous mode, every replan_period_s while a local path is followed.
@@ -411,6 +491,7 @@ class NavigatorPolicy(WaypointPolicy):
         if self.config.mode == "stop_and_plan":  # a guard classifies only what it checks
             within = self.config.block_horizon_m + self._radius() + self.config.guard_context_m
         cloud_map = self.perception.perceive(self.cloud, pose, self._radius(), within).cloud_map
+        self._map = cloud_map
         local = self.local
         if self._local_final:  # the straight final drive: judged by the robot's footprint
             return straight_clear(
@@ -449,6 +530,7 @@ class NavigatorPolicy(WaypointPolicy):
                 progress.best_distance, progress.attempts = distance, 0
             progress.attempts += 1
         perception = self.perception.perceive(self.cloud, pose, self._radius())
+        self._map = perception.cloud_map
         record = self._run_planner(pose, goal, index, perception)
         if not periodic:
             progress.looked_from.append((pose.x, pose.y))
@@ -493,6 +575,7 @@ class NavigatorPolicy(WaypointPolicy):
             advance_when_passed=True,
         )
         self._local_for = index
+        self._local_serial += 1
         self._local_case = record.case
         self._local_final = record.goal_kind == FINAL
         self._local_from = (pose.x, pose.y)
@@ -679,6 +762,7 @@ class NavigatorPolicy(WaypointPolicy):
                 "narrowed": list(self.narrowed),
                 "fix_waits": list(self.fix_waits),
                 "side_switches": self.side_switches,
+                "turns": dict(self.turns),
                 "mode": self.config.mode,
                 "classifier": self.config.classifier,
             }
