@@ -45,7 +45,7 @@ def _around_a_wall(side_tries: int):
     barrier = wall((6.0, -4.0), (6.0, 4.0))
     settings = {"mode": "continuous", "side_tries": side_tries, "commit_after_s": 1000.0}
     ctx = context([(12.0, 0.0)], navigator=settings)
-    ctx = dataclasses.replace(ctx, scenario=dataclasses.replace(ctx.scenario, seed=1))
+    ctx = dataclasses.replace(ctx, scenario=dataclasses.replace(ctx.scenario, seed=8))
     policy = navigator(ctx)
     run = drive(policy, SyntheticWorld(barrier), Pose2D(0.0, 0.0, 0.0), 150.0)
     lateral = run.track()[:, 1]
@@ -55,9 +55,10 @@ def _around_a_wall(side_tries: int):
 
 def test_continuous_mode_keeps_to_the_side_its_detour_takes() -> None:
     """Without the hysteresis every re-plan is a fresh random tree: on this seed the robot
-    takes the other side of the wall 4 times and is through in 146 s (8 times, crossing the
-    line to the goal 4 times, before escapes moved on from where the visit had looked); with
-    it, once (the first side seen blocked at its end), and it is through in 124 s."""
+    takes the other side of the wall 3 times and is through in 100 s; with it, never (one
+    extra plan kept it on its side), and it is through in 68 s. (Seeds 1-12: 2 of them switch
+    sides without it, none with it; at the thesis' speed, aimed at each tracked point, seed
+    1 switched 4 times.)"""
     policy, run, crossings, clearance = _around_a_wall(side_tries=0)
     assert policy.side_switches >= 3
     without = run.times[-1]

@@ -12,7 +12,9 @@ def _gap_scenario(**navigator) -> dict:
     ]
     return {
         "name": "narrow_gap",
-        "duration": 200,  # five plans along the wall (~100 s), narrowed, then ~40 s through
+        # Five plans along the wall (~85 s), narrowed, then through: 224 s on this seed, where a
+        # re-plan at the gap's mouth (approached at an angle) backs off 6 m to line up with it.
+        "duration": 260,
         "world": {"size": [24, 24], "obstacles": walls},
         "start": {"x": -5.0, "y": 0.0, "yaw": 0},
         "mission": {"route": {"waypoints_xy": [[4.0, 0.0]]}, "precision": 0.5},

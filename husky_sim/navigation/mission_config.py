@@ -48,6 +48,14 @@ class NavigatorConfig:
     # Lyapunov law sets v = kd d, so closer points would keep the robot at v_min.
     path_spacing_m: float = constrained(1.5, positive=True)
     path_precision_m: float = constrained(0.35, positive=True)
+    # The controller is given each tracked point on its bearing from the robot but as far off
+    # as the local path left to drive, up to this (m; 0: the point itself). The Lyapunov and
+    # PD laws set the speed from the distance (v = kd d cos psi, kd 0.175/s), so aimed at a
+    # point 1.5 m on the robot slowed to v_min before each one: on fresh courses 3009 and 3022
+    # (stop and plan) it drove 280-320 s of its 850-910 s at 0.1 m/s, and ran out of time.
+    # The heading error, and with it the yaw rate, stay the point's; 1.75 m gives v_max
+    # (0.3 m/s) on a straight.
+    track_distance_m: float = constrained(1.75, nonnegative=True)
     trim_unreached_m: float = constrained(1.0, nonnegative=True)  # dropped from case-2 paths
     # stop_and_plan follows a case-2 path (to the node nearest an unseen goal) at most this far
     # before it stops and plans again: beyond that the path runs over ground seen from afar,

@@ -272,12 +272,34 @@ class NavigatorPolicy(WaypointPolicy):
         turn_beyond = self._turn_in_place
         if self._escaping and self.local.target_index == 0:  # the way out, from in the margin
             turn_beyond = min(turn_beyond, self._turn_escaping)
+        tight = self._progress.narrow or (self._escaping and self.local.target_index == 0)
         if self._progress.narrow:  # the narrowed margin's paths are driven straight
             turn_beyond = min(turn_beyond, self._turn_narrow)
         if abs(heading_error) > turn_beyond:
             return self._turn_on_spot(pose, heading_error)
         self._turning = None
-        return self.controller.command(pose, self.local.target, self.context.control_period_s)
+        target = self.local.target if tight else self._aim(pose)
+        return self.controller.command(pose, target, self.context.control_period_s)
+
+    def _aim(self, pose: Pose2D) -> tuple[float, float]:
+        """The local target as the controller is given it on a path with the wide margin: on
+        its bearing from the robot, as far off as the local path left from the robot, up to
+        track_distance_m (nearer targets only). The heading error is the target's; the speed
+        is that of a goal that far. (A path with the narrowed margin, or the way out of the
+        margin, gets its targets as they are: the yaw rate of the Lyapunov law does not grow
+        with the speed, so a faster robot swings wider off its chords, and the 1.5 m gap's
+        test passed 0.09 m from a wall end at top speed.)"""
+        target = self.local.target
+        distance = math.hypot(target[0] - pose.x, target[1] - pose.y)
+        reach = self.config.track_distance_m
+        if distance >= reach or distance < 1e-6:
+            return target
+        rest = self.local.waypoints[self.local.target_index :]
+        left = distance + float(np.sum(np.hypot(*np.diff(rest, axis=0).T)))
+        scale = min(reach, left) / distance
+        if scale <= 1.0:
+            return target
+        return (pose.x + scale * (target[0] - pose.x), pose.y + scale * (target[1] - pose.y))
 
     def _turn_on_spot(self, pose: Pose2D, heading_error: float) -> Twist:
         """The command of a turn on the spot toward the local target, `heading_error` (rad)
@@ -574,6 +596,8 @@ class NavigatorPolicy(WaypointPolicy):
             self.config.path_precision_m,
             advance_when_passed=True,
         )
+        if hasattr(self.controller, "set_path"):  # pure pursuit: the local path, not the route
+            self.controller.set_path(np.asarray(record.path, dtype=float))
         self._local_for = index
         self._local_serial += 1
         self._local_case = record.case
