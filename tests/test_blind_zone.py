@@ -166,6 +166,26 @@ def test_blind_memory_keeps_what_was_seen_near_and_defers_to_what_the_sweep_sees
     np.testing.assert_array_equal(memory.recall(12.0, moved, near, seen), rock)  # defer off
 
 
+def test_blind_memory_recalls_only_sweeps_placed_about_as_surely_as_the_new_one():
+    """A rock remembered from a sweep placed under RTK float (position_std 0.3 m) is off by the
+    float error: once the fix is back (0.02 m) it is not recalled, while one placed under a
+    fix is; under float again, float sweeps are (their errors move together for 30-60 s)."""
+    config = BlindZoneConfig(max_radius=3.5)
+    moved = ROBOT + [1.5, 0.0]
+    near = ring_scan(first_ring=1.7) + [1.5, 0.0, 0.0]
+    under_float = np.array([[ROBOT[0] + 2.5, ROBOT[1] + 0.3, 0.2]])
+    under_fix = np.array([[ROBOT[0] + 2.5, ROBOT[1], 0.2]])
+    memory = BlindMemory(30.0, config)
+    memory.remember(10.0, under_float, position_std=0.3)
+    memory.remember(11.0, under_fix, position_std=0.02)
+    fixed = memory.recall(12.0, moved, near, position_std=0.02, std_gap_m=0.1)
+    np.testing.assert_array_equal(fixed, under_fix)
+    floating = memory.recall(12.0, moved, near, position_std=0.25, std_gap_m=0.1)
+    np.testing.assert_array_equal(floating, under_float)
+    everything = memory.recall(12.0, moved, near, position_std=0.02)  # gap 0: off
+    assert len(everything) == 2
+
+
 def test_blind_memory_keeps_one_point_per_cell_of_a_trunks_face():
     """A trunk's face 1 m east of the robot, 2,000 returns stacked over 40 xy squares of
     2.5 cm: the memory keeps the first return of each square, so a recall gives 40 points,

@@ -545,6 +545,25 @@ def test_a_goal_the_position_error_puts_by_a_wall_is_waited_for_not_skipped(wait
         assert outcome["waypoints_skipped"] == 1 and not outcome["fix_waits"]
 
 
+@pytest.mark.parametrize("gap_m", [0.1, 0.0])
+def test_obstacles_remembered_under_a_float_fix_are_not_recalled_once_it_is_fixed(gap_m):
+    """The same goal, under the float error for the first 30 s only: the block's face seen
+    then lies 0.4 m off, toward the goal. Once the fix is back, the robot stands close and its
+    own sweep no longer sees the face's foot (the blind zone): recalled, the float sweeps'
+    copies put the goal inside the block, and it was skipped (fresh course 3019). Recalled
+    only from sweeps placed about as surely (blind_memory_std_gap_m), it is reached."""
+    face = block((6.6, -2.0, 0.0), (7.6, 2.0, 1.0), step=0.1)
+    policy = navigator(context([(6.0, 0.0)], navigator={"blind_memory_std_gap_m": gap_m}))
+    float_error = lambda t: (-0.4, 0.0, 0.3) if t < 30.0 else (0.0, 0.0, 0.01)  # noqa: E731
+    run = drive(policy, SyntheticWorld(face), Pose2D(0.0, 0.0, 0.0), 150.0, error=float_error)
+    outcome = policy.outcome()
+    if gap_m > 0:
+        assert run.done and outcome["waypoints_reached"] == 1 and not outcome["skips"]
+        assert min_distance(run.track(), face) > 0.5
+    else:
+        assert [skip["why"] for skip in outcome["skips"]] == ["goal inside an obstacle"]
+
+
 def test_the_wait_for_a_fix_never_outlasts_the_missions_stuck_window():
     """The same goal under a float error that never settles: the robot holds still once, for
     half the mission's stuck_time_s (10 s), not its fix_wait_s of 60 s (the runner fails a

@@ -189,3 +189,8 @@ class NavigatorConfig:
     # 1008). 4 m and 6 m both kept those copies off the goal; 4 m let a robot circling a
     # walled-in waypoint forget the pen's far walls and come back closer, again and again.
     blind_memory_range_m: float = constrained(6.0, positive=True)
+    # ... and only from the sweeps whose estimate's position_std differs from the current one's
+    # by at most this (m; 0: from every sweep): a sweep placed under RTK float (0.2-0.35 m) is
+    # off by the float error once the fix is back (0.02 m), and its copy of a crate 0.3 m
+    # nearer put a free goal 0.68 m from it inside (fresh course 3019, stop and plan).
+    blind_memory_std_gap_m: float = constrained(0.1, nonnegative=True)

@@ -512,7 +512,9 @@ class NavigatorPolicy(WaypointPolicy):
         within = None
         if self.config.mode == "stop_and_plan":  # a guard classifies only what it checks
             within = self.config.block_horizon_m + self._radius() + self.config.guard_context_m
-        cloud_map = self.perception.perceive(self.cloud, pose, self._radius(), within).cloud_map
+        cloud_map = self.perception.perceive(
+            self.cloud, pose, self._radius(), within, self._position_std
+        ).cloud_map
         self._map = cloud_map
         local = self.local
         if self._local_final:  # the straight final drive: judged by the robot's footprint
@@ -551,7 +553,9 @@ class NavigatorPolicy(WaypointPolicy):
             if distance < progress.best_distance - PROGRESS_M:
                 progress.best_distance, progress.attempts = distance, 0
             progress.attempts += 1
-        perception = self.perception.perceive(self.cloud, pose, self._radius())
+        perception = self.perception.perceive(
+            self.cloud, pose, self._radius(), position_std=self._position_std
+        )
         self._map = perception.cloud_map
         record = self._run_planner(pose, goal, index, perception)
         if not periodic:

@@ -60,11 +60,13 @@ class SweepPerception:
         pose: Pose2D,
         robot_radius: float | None = None,
         within_m: float | None = None,
+        position_std: float = 0.0,
     ) -> Perception:
         """The sweep `cloud` seen from the estimated `pose` (cached for the same pair);
         `robot_radius`: the cloud map's obstacle margin (m) in place of rrt.robot_radius (the
         navigator's narrowed margin); `within_m`: classify only the points within this
-        distance (m) of the robot (None: the whole sweep, cropped at crop_radius_m after)."""
+        distance (m) of the robot (None: the whole sweep, cropped at crop_radius_m after);
+        `position_std`: the estimate's (m), for the blind-zone memory (blind_memory_std_gap_m)."""
         latest = self._latest
         radius = self.config.rrt.robot_radius if robot_radius is None else robot_radius
         if (
@@ -95,10 +97,16 @@ class SweepPerception:
             seen = seen[~overhead(seen, traversable, config.max_obstacle_height_m)]
         robot = np.array([pose.x, pose.y])
         recalled = self._memory.recall(
-            cloud.stamp, robot, traversable, seen, config.blind_memory_defer_m
+            cloud.stamp,
+            robot,
+            traversable,
+            seen,
+            config.blind_memory_defer_m,
+            position_std,
+            config.blind_memory_std_gap_m,
         )
         obstacles = np.vstack([seen, recalled])
-        self._memory.remember(cloud.stamp, seen, robot, config.blind_memory_range_m)
+        self._memory.remember(cloud.stamp, seen, robot, config.blind_memory_range_m, position_std)
         traversable = with_blind_zone(traversable, robot, config.blind_zone, obstacles=obstacles)
         began = time.perf_counter()
         rrt = config.rrt if radius == config.rrt.robot_radius else narrowed(config.rrt, radius)

@@ -160,7 +160,8 @@ class BlindMemory:
     obstacles; wherever the new sweep sees the ground, it alone decides. With `cell` > 0, a
     sweep keeps one point per `cell`-sized xy square (the first): a trunk's or a wall's face
     returns tens of points per square centimetre, and the planner's map keeps one per 5 cm
-    (CloudMap's obstacle voxels).
+    (CloudMap's obstacle voxels). Each sweep keeps the position_std of the estimate that placed
+    it, so that a recall can leave out sweeps placed far more or less surely than the new one.
     """
 
     def __init__(
@@ -172,7 +173,8 @@ class BlindMemory:
         self.seconds = seconds
         self.config = config
         self.cell = float(cell)
-        self._sweeps: list[tuple[float, np.ndarray]] = []  # (stamp, obstacle points (K, 3))
+        # (stamp, obstacle points (K, 3), the position_std (m) of the estimate that placed them)
+        self._sweeps: list[tuple[float, np.ndarray, float]] = []
 
     def clear(self) -> None:
         """Forget every sweep kept so far."""
@@ -185,19 +187,25 @@ class BlindMemory:
         traversable: np.ndarray,
         seen: np.ndarray | None = None,
         defer_m: float = 0.0,
+        position_std: float = 0.0,
+        std_gap_m: float = 0.0,
     ) -> np.ndarray:
         """The remembered points (K, 3) of sweeps older than `stamp` by at most `seconds`
         that lie in the blind zone of the sweep `stamp` (its traversable cloud), about
         `robot_xy`; with `seen` (the sweep's own obstacle points) and defer_m > 0, none within
         defer_m (xy) of one of those: where the sweep sees an obstacle, it places it (a
         remembered copy sits wherever the pose estimate of its sweep put it: a wall 0.4 m off
-        under an RTK float fix beside it). Older sweeps are forgotten."""
-        self._sweeps = [
-            (when, pts) for when, pts in self._sweeps if 0 < stamp - when <= self.seconds
-        ]
+        under an RTK float fix beside it); with std_gap_m > 0, only the sweeps whose estimate's
+        position_std differs from the new one's (`position_std`, m) by at most std_gap_m:
+        under RTK fixed (0.02 m) a sweep placed under float (0.2-0.35 m) is off by the float
+        error, and its copy of a box 0.3 m nearer put a free goal beside it inside (fresh
+        course 3019). Older sweeps are forgotten."""
+        self._sweeps = [sweep for sweep in self._sweeps if 0 < stamp - sweep[0] <= self.seconds]
         robot = as_point(robot_xy, "robot_xy")
         kept = [np.empty((0, 3))]
-        for _, points in self._sweeps:  # a box around the blind zone first: cheap
+        for _, points, std in self._sweeps:  # a box around the blind zone first: cheap
+            if std_gap_m > 0.0 and abs(std - position_std) > std_gap_m:
+                continue
             kept.append(points[np.abs(points[:, :2] - robot).max(axis=1) <= self.config.max_radius])
         kept = np.vstack(kept)
         kept = kept[in_blind_zone(kept, traversable, robot, self.config)]
@@ -215,12 +223,14 @@ class BlindMemory:
         obstacles: np.ndarray,
         robot_xy: np.ndarray | None = None,
         within_m: float = math.inf,
+        position_std: float = 0.0,
     ) -> None:
-        """Keep a sweep's obstacle points (N, 3), world frame (once per stamp); with
-        `robot_xy`, only those within within_m (xy) of it: a point's place is off by the pose
-        estimate's heading error times its range (a wall seen from 6 m under a 3 deg error
-        comes back 0.3 m nearer the robot), and what the blind zone loses is near."""
-        if self.seconds > 0 and all(when != stamp for when, _ in self._sweeps):
+        """Keep a sweep's obstacle points (N, 3), world frame (once per stamp), placed by an
+        estimate of this position_std (m); with `robot_xy`, only those within within_m (xy) of
+        it: a point's place is off by the pose estimate's heading error times its range (a wall
+        seen from 6 m under a 3 deg error comes back 0.3 m nearer the robot), and what the
+        blind zone loses is near."""
+        if self.seconds > 0 and all(sweep[0] != stamp for sweep in self._sweeps):
             points = check_cloud(obstacles, "obstacles", allow_empty=True)
             if robot_xy is not None and math.isfinite(within_m):
                 robot = as_point(robot_xy, "robot_xy")
@@ -230,4 +240,4 @@ class BlindMemory:
                 cells = np.floor(points[:, :2] / self.cell).astype(np.int64)
                 _, first = np.unique(cells[:, 0] * 2**32 + cells[:, 1], return_index=True)
                 points = points[np.sort(first)]
-            self._sweeps.append((stamp, points))
+            self._sweeps.append((stamp, points, float(position_std)))
