@@ -270,14 +270,15 @@ class NavigatorPolicy(WaypointPolicy):
             return Twist(0.0, 0.0)
         _, heading_error = tracking_errors(pose, self.local.target)
         turn_beyond = self._turn_in_place
-        if self._escaping and self.local.target_index == 0:  # the way out, from in the margin
+        escaping = self._escaping and self.local.target_index == 0  # the way out of the margin
+        if escaping:
             turn_beyond = min(turn_beyond, self._turn_escaping)
-        tight = self._progress.narrow or (self._escaping and self.local.target_index == 0)
         if self._progress.narrow:  # the narrowed margin's paths are driven straight
             turn_beyond = min(turn_beyond, self._turn_narrow)
         if abs(heading_error) > turn_beyond:
             return self._turn_on_spot(pose, heading_error)
         self._turning = None
+        tight = escaping or self._progress.narrow
         target = self.local.target if tight else self._aim(pose)
         return self.controller.command(pose, target, self.context.control_period_s)
 
