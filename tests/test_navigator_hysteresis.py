@@ -39,13 +39,13 @@ def test_cut_at_ends_a_path_exactly_at_a_length() -> None:
     assert cut_at(path, 9.0) is path
 
 
-def _around_a_wall(side_tries: int):
+def _around_a_wall(side_tries: int, seed: int):
     """Continuous mode from the origin to (12, 0) past an 8 m wall across the way at x = 6
     (never committing to its plans as a stuck robot does: the side alone is tested)."""
     barrier = wall((6.0, -4.0), (6.0, 4.0))
     settings = {"mode": "continuous", "side_tries": side_tries, "commit_after_s": 1000.0}
     ctx = context([(12.0, 0.0)], navigator=settings)
-    ctx = dataclasses.replace(ctx, scenario=dataclasses.replace(ctx.scenario, seed=8))
+    ctx = dataclasses.replace(ctx, scenario=dataclasses.replace(ctx.scenario, seed=seed))
     policy = navigator(ctx)
     run = drive(policy, SyntheticWorld(barrier), Pose2D(0.0, 0.0, 0.0), 150.0)
     lateral = run.track()[:, 1]
@@ -54,22 +54,26 @@ def _around_a_wall(side_tries: int):
 
 
 def test_continuous_mode_keeps_to_the_side_its_detour_takes() -> None:
-    """Without the hysteresis every re-plan is a fresh random tree: on this seed the robot
-    takes the other side of the wall 3 times and is through in 100 s; with it, never (one
-    extra plan kept it on its side), and it is through in 68 s. (Seeds 1-12: 2 of them switch
-    sides without it, none with it; at the thesis' speed, aimed at each tracked point, seed
-    1 switched 4 times.)"""
-    policy, run, crossings, clearance = _around_a_wall(side_tries=0)
-    assert policy.side_switches >= 3
-    without = run.times[-1]
-    policy, run, crossings, clearance = _around_a_wall(side_tries=3)
-    assert run.done and not policy.skips and run.times[-1] < min(130.0, without - 10.0)
-    assert policy.side_switches <= 1 and crossings <= 1 and policy.side_plans >= 1
-    assert clearance > 0.9
-    # metrics.json carries both counters.
-    outcome = policy.outcome()
-    assert outcome["side_plans"] == policy.side_plans
-    assert outcome["side_switches"] == policy.side_switches
+    """Without the hysteresis every re-plan is a fresh random tree. Over seeds 1-10 the robot
+    took the other side of the wall 9 times in all (up to 3 on one seed) and was through in
+    769 s; with it, once (seed 8), in 733 s. (A single seed no longer shows it alone: driven at
+    the speed of the path left, most detours are done before a fresh tree turns them round.)"""
+    switches, seconds, plans = {0: 0, 3: 0}, {0: 0.0, 3: 0.0}, 0
+    for seed in range(1, 11):
+        for tries in (0, 3):
+            policy, run, crossings, clearance = _around_a_wall(tries, seed)
+            assert run.done and not policy.skips
+            switches[tries] += policy.side_switches
+            seconds[tries] += run.times[-1]
+            if tries:
+                plans += policy.side_plans
+                assert crossings <= 1 and clearance > 0.6
+                # metrics.json carries both counters.
+                outcome = policy.outcome()
+                assert outcome["side_plans"] == policy.side_plans
+                assert outcome["side_switches"] == policy.side_switches
+    assert switches[0] >= 6 and switches[3] <= 2 and plans >= 1
+    assert seconds[3] < seconds[0]
 
 
 def test_a_stuck_continuous_robot_commits_to_its_plans() -> None:

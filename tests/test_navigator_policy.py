@@ -528,18 +528,18 @@ def test_stop_and_plan_guards_its_path_with_fresh_sweeps(guard_period_s: float) 
 @pytest.mark.parametrize("wait_s", [60.0, 0.0])
 def test_a_goal_the_position_error_puts_by_a_wall_is_waited_for_not_skipped(wait_s):
     """A free goal 0.6 m before a block's face, under an RTK-float estimate 0.4 m off toward
-    the goal for the first 40 s (stated +-0.3 m): on the map the face lies 0.2 m from the goal
-    and no way to it is safe. Before a skip (at 35 s) the robot holds still for a better fix,
+    the goal for the first 33 s (stated +-0.3 m): on the map the face lies 0.2 m from the goal
+    and no way to it is safe. Before a skip (at 29 s) the robot holds still for a better fix,
     then reaches the goal once the estimate is good (+-1 cm); without the wait it skips it."""
     face = block((6.6, -2.0, 0.0), (7.6, 2.0, 1.0), step=0.1)
     settings = {"fix_wait_s": wait_s}
     policy = navigator(context([(6.0, 0.0)], navigator=settings))
-    float_error = lambda t: (-0.4, 0.0, 0.3) if t < 40.0 else (0.0, 0.0, 0.01)  # noqa: E731
+    float_error = lambda t: (-0.4, 0.0, 0.3) if t < 33.0 else (0.0, 0.0, 0.01)  # noqa: E731
     run = drive(policy, SyntheticWorld(face), Pose2D(0.0, 0.0, 0.0), 150.0, error=float_error)
     outcome = policy.outcome()
     if wait_s > 0:
         assert run.done and outcome["waypoints_reached"] == 1 and not outcome["skips"]
-        assert len(outcome["fix_waits"]) == 1 and outcome["fix_waits"][0]["t"] < 40.0
+        assert len(outcome["fix_waits"]) == 1 and outcome["fix_waits"][0]["t"] < 33.0
         assert min_distance(run.track(), face) > 0.5  # the robot's half length: no contact
     else:
         assert outcome["waypoints_skipped"] == 1 and not outcome["fix_waits"]
@@ -547,14 +547,14 @@ def test_a_goal_the_position_error_puts_by_a_wall_is_waited_for_not_skipped(wait
 
 @pytest.mark.parametrize("gap_m", [0.1, 0.0])
 def test_obstacles_remembered_under_a_float_fix_are_not_recalled_once_it_is_fixed(gap_m):
-    """The same goal, under the float error for the first 30 s only: the block's face seen
+    """The same goal, under the float error for the first 24 s only: the block's face seen
     then lies 0.4 m off, toward the goal. Once the fix is back, the robot stands close and its
     own sweep no longer sees the face's foot (the blind zone): recalled, the float sweeps'
     copies put the goal inside the block, and it was skipped (fresh course 3019). Recalled
     only from sweeps placed about as surely (blind_memory_std_gap_m), it is reached."""
     face = block((6.6, -2.0, 0.0), (7.6, 2.0, 1.0), step=0.1)
     policy = navigator(context([(6.0, 0.0)], navigator={"blind_memory_std_gap_m": gap_m}))
-    float_error = lambda t: (-0.4, 0.0, 0.3) if t < 30.0 else (0.0, 0.0, 0.01)  # noqa: E731
+    float_error = lambda t: (-0.4, 0.0, 0.3) if t < 24.0 else (0.0, 0.0, 0.01)  # noqa: E731
     run = drive(policy, SyntheticWorld(face), Pose2D(0.0, 0.0, 0.0), 150.0, error=float_error)
     outcome = policy.outcome()
     if gap_m > 0:

@@ -2,6 +2,7 @@
 tracked point (track_distance_m), and with any of the controllers."""
 
 import numpy as np
+import pytest
 from test_navigator_policy import LabelClassifier, SyntheticWorld, context, drive
 from test_outcomes import scenario
 
@@ -39,3 +40,19 @@ def test_a_pure_pursuit_navigator_follows_its_local_path_round_an_obstacle():
     # Pursuing the route instead (straight through the box), it had come within 0.27 m of the
     # box, steered off by turns on the spot to its local targets, in 110 s against 45 s.
     assert metrics.min_clearance_m > 0.6 and metrics.sim_time_s < 70.0
+
+
+def test_a_path_shorter_than_twice_the_path_precision_is_driven_half_way():
+    """Reached within the full path_precision_m (0.35 m), a 0.45 m approach path was over
+    after 0.1 m, and five such plans in 1.3 s made a "no progress" skip 0.8 m from a goal
+    beside a wall (fresh course 3033, continuous)."""
+    policy = NavigatorPolicy(LabelClassifier())
+    policy.reset(context([(0.6, 0.0)], navigator={"mode": "continuous"}, precision=0.3))
+    drive(policy, SyntheticWorld(np.zeros((0, 3))), Pose2D(0.0, 0.0, 0.0), 1.0)
+    length = float(np.sum(np.hypot(*np.diff(policy.plans[0].path, axis=0).T)))
+    assert 0.55 < length < 0.7
+    assert policy.local.precision == pytest.approx(0.5 * length)
+    long = NavigatorPolicy(LabelClassifier())
+    long.reset(context([(6.0, 0.0)], navigator={"mode": "continuous"}))
+    drive(long, SyntheticWorld(np.zeros((0, 3))), Pose2D(0.0, 0.0, 0.0), 1.0)
+    assert long.local.precision == pytest.approx(0.35)  # path_precision_m

@@ -595,10 +595,15 @@ class NavigatorPolicy(WaypointPolicy):
         if why:
             self._skip(index, why)
             return
+        # A path shorter than twice path_precision_m is driven at least half way: reached
+        # within the full precision, a 0.45 m approach was over after 0.1 m, and five of them
+        # in 1.3 s, 0.8 m from a goal beside a wall, were a skip for "no progress" (fresh
+        # course 3033, continuous).
+        precision = min(self.config.path_precision_m, 0.5 * float(arc_lengths(record.path)[-1]))
         self.local = WaypointTracker(
             record.path[1:],
             (pose.x, pose.y),
-            self.config.path_precision_m,
+            max(precision, 0.05),
             advance_when_passed=True,
         )
         if hasattr(self.controller, "set_path"):  # pure pursuit: the local path, not the route
