@@ -129,7 +129,27 @@ def test_the_long_way_round_is_never_clear_where_the_short_way_is_blocked():
         assert not turn_clear(point, (0.0, 0.0), 0.0, long, HUSKY_FOOTPRINT, GROW)
 
 
-def test_a_robot_boxed_in_on_every_side_has_no_clear_turn():
+def test_a_robot_boxed_in_on_every_side_turns_where_it_has_the_most_room():
     angles = np.radians(np.arange(0.0, 360.0, 2.0))
     pen = 0.62 * np.column_stack([np.cos(angles), np.sin(angles)])
-    assert _plan(pen, (0.0, 3.0)) is None
+    turn = _plan(pen, (0.0, 3.0))
+    assert not turn.clear and turn.shift_m == 0.0  # every shift runs into the pen
+    assert 0.0 < turn.room_m < 0.03  # the corners pass 2.4 cm from it
+    # Inside the footprint already: no room at all, no turn planned.
+    assert _plan(np.array([[0.3, 0.0]]), (0.0, 3.0)) is None
+
+
+def test_with_no_clear_turn_the_roomiest_shift_is_taken():
+    """A crate's face on the map 0.55 m to the right, from 0.2 m behind the robot's centre
+    to 1 m ahead of it, the next target behind to the left (fresh course 4033, whose map put
+    the face 0.1 m nearer than it was): within 0.6 m of shifts none is clear, and the roomiest
+    is the longest back; 0.7 m back is clear."""
+    face = _wall((-0.21, -0.55), (1.0, 0.0), length=1.2)
+    target = (-0.7, 2.0)
+    roomiest = _plan(face, target, max_shift=0.6)
+    assert not roomiest.clear and roomiest.shift_m == pytest.approx(-0.6)
+    assert 0.03 < roomiest.room_m < GROW
+    # Where it stands, the corner would reach the face: no room at all.
+    assert plan_turn(face, (0.0, 0.0), 0.0, target, HUSKY_FOOTPRINT, GROW, 0.0, 0.1) is None
+    farther = _plan(face, target, max_shift=1.0)
+    assert farther.clear and farther.shift_m == pytest.approx(-0.7)

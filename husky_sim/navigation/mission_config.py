@@ -132,12 +132,13 @@ class NavigatorConfig:
     # Before a turn on the spot, the footprint's sweep is checked against the map (the corner of
     # a Husky 0.54 m from a wall's end swings into it: fresh course 3000); a blocked turn is made
     # after the shortest clear straight shift back or forth, of up to turn_shift_max_m in 0.1 m
-    # steps, that clears it (husky_sim.navigation.turns). Points within
-    # turn_margin_m of the footprint block it (rounded corners: a centre with the narrowed
-    # margin's clearance turns clear). false: every turn made the short way, unchecked.
+    # steps, that clears it, or with none clear the way with the most room (0.6 m left a Husky
+    # beside a crate 1.3 cm short of a clear turn: fresh course 4033; husky_sim.navigation.turns).
+    # Points within turn_margin_m of the footprint block it (rounded corners: a centre with the
+    # narrowed margin's clearance turns clear). false: every turn made the short way, unchecked.
     turn_check: bool = constrained(True)
     turn_margin_m: float = constrained(0.05, nonnegative=True)
-    turn_shift_max_m: float = constrained(0.6, nonnegative=True)
+    turn_shift_max_m: float = constrained(1.0, nonnegative=True)
     escape_distance_m: float = constrained(3.0, positive=True)
     planning_time_s: float = constrained(1.0, nonnegative=True)  # stop_and_plan: clock advance
     replan_period_s: float = constrained(2.0, positive=True)  # continuous mode

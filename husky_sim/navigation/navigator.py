@@ -327,8 +327,9 @@ class NavigatorPolicy(WaypointPolicy):
 
     def _check_turn(self, pose: Pose2D) -> Turn | None:
         """How to turn on the spot from `pose` to the local target on the latest classified
-        sweep's map (turns.plan_turn); None: unchecked (turn_check off, no map) or no way
-        clear (counted, said: the robot turns the short way, as unchecked)."""
+        sweep's map (turns.plan_turn; with no clear way, the one with the most room, counted
+        and said); None: unchecked (turn_check off, no map) or no room at all (counted, said:
+        the robot turns the short way, as unchecked)."""
         config, cloud_map = self.config, self._map
         if not config.turn_check or cloud_map is None:
             return None
@@ -343,10 +344,14 @@ class NavigatorPolicy(WaypointPolicy):
             config.turn_shift_max_m,
             TURN_SHIFT_STEP_M,
         )
-        if turn is None:
+        if turn is None or not turn.clear:
             self.turns["blocked"] += 1
-            self._emit("note", f"navigator: no clear turn on the spot at t={self._now:.1f} s")
-            return None
+            way = "as it stands" if turn is None else f"with the most room ({turn.room_m:.2f} m)"
+            self._emit(
+                "note", f"navigator: no clear turn on the spot at t={self._now:.1f} s: {way}"
+            )
+            if turn is None:
+                return None
         if turn.shift_m != 0.0:
             self.turns["shifted"] += 1
             way = "back" if turn.shift_m < 0 else "forward"
