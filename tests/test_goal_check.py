@@ -216,3 +216,20 @@ def test_a_goal_the_map_puts_in_a_walls_face_is_no_verdict_while_the_position_is
             map_, (1.0, 0.0), goal, 0.5, 4.0, final_distance_m=2.0, spread_m=spread
         )
         assert choice.kind == kind, (goal, spread, choice)
+
+
+def test_one_return_with_no_ground_seen_round_it_fills_no_goal():
+    """A goal in tall grass seen from 3.8 m: the grass hides the ground within 0.5 m of it,
+    and one return the CNN calls an obstacle lies 0.28 m off. It is the only cell seen there,
+    so it is all of the seen cells, but one cell is no rock (the meadow's waypoint 8 was
+    skipped as inside): no verdict; three cells of a rock are one."""
+    hidden = ground()
+    hidden = hidden[np.hypot(hidden[:, 0], hidden[:, 1]) > 0.6]  # the grass hides the goal's
+    stalk = np.array([[0.28, 0.0, 0.4]])
+    cloud = build_cloud_map(hidden, stalk, RrtConfig())
+    choice = choose_goal(cloud, (0.0, -3.8), (0.0, 0.0), 0.5, 4.0, views_apart=math.radians(60))
+    assert choice.kind == APPROACH
+    rock = np.array([[0.28 + dx, dy, 0.3] for dx in (0.0, 0.2) for dy in (-0.2, 0.0, 0.2)])
+    cloud = build_cloud_map(hidden, rock, RrtConfig())
+    choice = choose_goal(cloud, (0.0, -3.8), (0.0, 0.0), 0.5, 4.0, views_apart=math.radians(60))
+    assert choice.kind == INSIDE

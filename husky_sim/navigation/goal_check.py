@@ -50,6 +50,10 @@ _CLEAR_BY_M = (
 # A line of sight to the goal: no obstacle point nearer to it than this (m; a seen wall is a
 # row of points 5 cm apart), sampled every _SIGHT_STEP_M.
 _SIGHT_CLEAR_M, _SIGHT_STEP_M = 0.1, 0.05
+# A goal's cells are filled by an obstacle only with at least this many cells of it: one or two
+# returns with no ground seen round them are tall grass's stalks, not a body (the meadow's
+# waypoint 8, in grass: one return seen from 3.8 m made an inside verdict, stop and plan).
+_FILLED_MIN_CELLS = 3
 
 
 @dataclass(frozen=True)
@@ -199,8 +203,8 @@ def straight_clear(
 
 def _filled(cloud_map: CloudMap, goal: np.ndarray, inside_m: float, spread_m: float) -> bool:
     """Whether an obstacle point lies within inside_m of the goal and obstacles fill half the
-    seen cells within inside_m of it (a rock, a box) there and at the 8 points spread_m round
-    it (where the goal may really lie on the map)."""
+    seen cells within inside_m of it, and _FILLED_MIN_CELLS of them at least (a rock, a box),
+    there and at the 8 points spread_m round it (where the goal may really lie on the map)."""
     points = goal[None]
     if spread_m > 0.0:
         angles = np.arange(8) * (math.pi / 4.0)
@@ -213,24 +217,26 @@ def _filled(cloud_map: CloudMap, goal: np.ndarray, inside_m: float, spread_m: fl
         cloud[np.hypot(cloud[:, 0] - goal[0], cloud[:, 1] - goal[1]) <= reach]
         for cloud in (cloud_map.obstacle_points, cloud_map.traversable_points)
     )
-    return all(
-        _obstacle_share(obstacles, ground, cloud_map.resolution, point, inside_m) >= 0.5
-        for point in points
-    )
+    for point in points:
+        share, cells = _obstacle_share(obstacles, ground, cloud_map.resolution, point, inside_m)
+        if share < 0.5 or cells < _FILLED_MIN_CELLS:
+            return False
+    return True
 
 
 def _obstacle_share(
     obstacles: np.ndarray, ground: np.ndarray, resolution: float, goal: np.ndarray, within: float
-) -> float:
+) -> tuple[float, int]:
     """The share of the map's cells (`resolution` m) within `within` m of the goal that hold an
-    obstacle point, among those that hold any point (obstacle or ground): a rock or a box there
-    fills most of them; a few stray obstacle returns in tall grass or on rough ground do not."""
+    obstacle point, among those that hold any point (obstacle or ground), and how many hold one:
+    a rock or a box there fills most of them; a few stray obstacle returns in tall grass or on
+    rough ground do not."""
     cells = []
     for points in (obstacles, ground):
         near = points[np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) <= within]
         cells.append({tuple(cell) for cell in np.floor(near / resolution).astype(int)})
     obstacle, seen = cells[0], cells[0] | cells[1]
-    return len(obstacle) / len(seen) if seen else 0.0
+    return (len(obstacle) / len(seen) if seen else 0.0), len(obstacle)
 
 
 def _viewpoints(
