@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 _TURN_STEP = math.radians(5.0)  # headings sampled along a turn: a 0.6 m corner moves 5 cm
+Footprint = tuple[float, float, float, float]  # back, front, right, left (m, x forward)
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ def footprint_hits(
     points: np.ndarray,
     centre: tuple[float, float],
     yaw: float,
-    footprint: tuple[float, float, float, float],
+    footprint: Footprint,
     grow_m: float,
 ) -> np.ndarray:
     """Per point (N, 2): whether it lies within grow_m of the footprint at (centre, yaw)."""
@@ -62,7 +63,7 @@ def footprint_distance(
     points: np.ndarray,
     centre: tuple[float, float],
     yaw: float,
-    footprint: tuple[float, float, float, float],
+    footprint: Footprint,
 ) -> np.ndarray:
     """Per point (N, 2): its distance (m) to the footprint's rectangle at (centre, yaw), 0
     inside it."""
@@ -81,7 +82,7 @@ def turn_clear(
     centre: tuple[float, float],
     yaw: float,
     turn: float,
-    footprint: tuple[float, float, float, float],
+    footprint: Footprint,
     grow_m: float,
 ) -> bool:
     """Whether the footprint, turned on the spot at `centre` from `yaw` through `turn` (rad,
@@ -94,7 +95,7 @@ def turn_room(
     centre: tuple[float, float],
     yaw: float,
     turn: float,
-    footprint: tuple[float, float, float, float],
+    footprint: Footprint,
     within_m: float,
 ) -> float:
     """The smallest distance (m) between the footprint, turned as `turn_clear` turns it, and
@@ -115,7 +116,7 @@ def shift_clear(
     centre: tuple[float, float],
     yaw: float,
     shift_m: float,
-    footprint: tuple[float, float, float, float],
+    footprint: Footprint,
     grow_m: float,
 ) -> bool:
     """Whether the footprint, driven straight from `centre` along `yaw` by shift_m (m, signed:
@@ -136,7 +137,7 @@ def plan_turn(
     centre: tuple[float, float],
     yaw: float,
     target: tuple[float, float],
-    footprint: tuple[float, float, float, float],
+    footprint: Footprint,
     grow_m: float,
     max_shift_m: float,
     step_m: float,
@@ -170,7 +171,7 @@ def plan_turn(
     return roomiest
 
 
-def _reach(footprint: tuple[float, float, float, float]) -> float:
+def _reach(footprint: Footprint) -> float:
     """The distance (m) from the centre to the footprint's farthest corner."""
     back, front, right, left = footprint
     return math.hypot(max(-back, front), max(-right, left))
