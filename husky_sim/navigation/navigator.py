@@ -175,7 +175,6 @@ class NavigatorPolicy(WaypointPolicy):
         self._local_final = False  # the local path is the straight final drive (goal_check)
         self._local_from = (0.0, 0.0)  # where the local path was planned
         self._local_serial = 0  # counts the local paths set (a turn's key)
-        self._map = None  # the CloudMap of the latest classified sweep (turns are checked on it)
         self._turning: _Turning | None = None  # the turn on the spot being made
         self.turns = {"checked": 0, "shifted": 0, "blocked": 0}
         self._escaping = False  # ... from inside an obstacle's margin
@@ -330,9 +329,10 @@ class NavigatorPolicy(WaypointPolicy):
         sweep's map (turns.plan_turn; with no clear way, the one with the most room, counted
         and said); None: unchecked (turn_check off, no map) or no room at all (counted, said:
         the robot turns the short way, as unchecked)."""
-        config, cloud_map = self.config, self._map
-        if not config.turn_check or cloud_map is None:
+        config, latest = self.config, self.perception.latest
+        if not config.turn_check or latest is None:
             return None
+        cloud_map = latest.cloud_map
         self.turns["checked"] += 1
         turn = plan_turn(
             cloud_map.obstacle_points,
@@ -350,9 +350,7 @@ class NavigatorPolicy(WaypointPolicy):
             self._emit(
                 "note", f"navigator: no clear turn on the spot at t={self._now:.1f} s: {way}"
             )
-            if turn is None:
-                return None
-        if turn.shift_m != 0.0:
+        if turn is not None and turn.shift_m != 0.0:
             self.turns["shifted"] += 1
             way = "back" if turn.shift_m < 0 else "forward"
             self._emit(
@@ -521,7 +519,6 @@ class NavigatorPolicy(WaypointPolicy):
         cloud_map = self.perception.perceive(
             self.cloud, pose, self._radius(), within, self._position_std
         ).cloud_map
-        self._map = cloud_map
         local = self.local
         if self._local_final:  # the straight final drive: judged by the robot's footprint
             return straight_clear(
@@ -562,7 +559,6 @@ class NavigatorPolicy(WaypointPolicy):
         perception = self.perception.perceive(
             self.cloud, pose, self._radius(), position_std=self._position_std
         )
-        self._map = perception.cloud_map
         record = self._run_planner(pose, goal, index, perception)
         if not periodic:
             progress.looked_from.append((pose.x, pose.y))

@@ -123,6 +123,11 @@ class SweepPerception:
         )
         return self._latest
 
+    @property
+    def latest(self) -> Perception | None:
+        """The latest perception made (None before the first, or after `forget`)."""
+        return self._latest
+
     def forget(self) -> None:
         """Drop the blind-zone memory (and the cached perception): its points sit where the
         pose estimates of their sweeps put them, and those may have been off."""

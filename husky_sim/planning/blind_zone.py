@@ -15,6 +15,7 @@ The planner's clearance test still rejects ring points near obstacles.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -150,6 +151,15 @@ def _ground_height(
     return float(np.median(near[nearest, 2]))
 
 
+class _Sweep(NamedTuple):
+    """One remembered sweep: its stamp (s), obstacle points (K, 3, world frame) and the
+    position_std (m) of the estimate that placed them."""
+
+    stamp: float
+    points: np.ndarray
+    std: float
+
+
 class BlindMemory:
     """Obstacle points of recent sweeps, recalled where the current sweep is blind.
 
@@ -173,8 +183,7 @@ class BlindMemory:
         self.seconds = seconds
         self.config = config
         self.cell = float(cell)
-        # (stamp, obstacle points (K, 3), the position_std (m) of the estimate that placed them)
-        self._sweeps: list[tuple[float, np.ndarray, float]] = []
+        self._sweeps: list[_Sweep] = []
 
     def clear(self) -> None:
         """Forget every sweep kept so far."""
@@ -200,7 +209,7 @@ class BlindMemory:
         under RTK fixed (0.02 m) a sweep placed under float (0.2-0.35 m) is off by the float
         error, and its copy of a box 0.3 m nearer put a free goal beside it inside (fresh
         course 3019). Older sweeps are forgotten."""
-        self._sweeps = [sweep for sweep in self._sweeps if 0 < stamp - sweep[0] <= self.seconds]
+        self._sweeps = [sweep for sweep in self._sweeps if 0 < stamp - sweep.stamp <= self.seconds]
         robot = as_point(robot_xy, "robot_xy")
         kept = [np.empty((0, 3))]
         for _, points, std in self._sweeps:  # a box around the blind zone first: cheap
@@ -230,7 +239,7 @@ class BlindMemory:
         it: a point's place is off by the pose estimate's heading error times its range (a wall
         seen from 6 m under a 3 deg error comes back 0.3 m nearer the robot), and what the
         blind zone loses is near."""
-        if self.seconds > 0 and all(sweep[0] != stamp for sweep in self._sweeps):
+        if self.seconds > 0 and all(sweep.stamp != stamp for sweep in self._sweeps):
             points = check_cloud(obstacles, "obstacles", allow_empty=True)
             if robot_xy is not None and math.isfinite(within_m):
                 robot = as_point(robot_xy, "robot_xy")
@@ -240,4 +249,4 @@ class BlindMemory:
                 cells = np.floor(points[:, :2] / self.cell).astype(np.int64)
                 _, first = np.unique(cells[:, 0] * 2**32 + cells[:, 1], return_index=True)
                 points = points[np.sort(first)]
-            self._sweeps.append((stamp, points, float(position_std)))
+            self._sweeps.append(_Sweep(stamp, points, float(position_std)))
